@@ -1,0 +1,141 @@
+"""The Homicidal Chauffeur game: parameters, reduced and absolute dynamics, frame transforms.
+
+Reduced coordinates (Fig. 5.1): the origin rides on the pursuer, x2 points along its velocity.
+    f_P(x, u) = (-vp x2 u / r,  vp x1 u / r - vp)      Eq. 5.7 / 6.9
+    f_E(x, d) = ( ve sin d,     ve cos d)              Eq. 5.8 / 6.10
+with u in [-1, 1] (u = +1 turns the pursuer towards +x1, about the centre (r, 0)) and d the
+evader's heading measured from the pursuer's heading.
+
+Absolute coordinates (Eq. 7.1/7.2): evader position x = (x1, x2), pursuer pose y = (y1, y2, y3),
+headings measured from the +x2 axis towards +x1 (so velocity = v (sin th, cos th)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import InvalidParameter
+
+
+@dataclass(frozen=True)
+class Game:
+    """Parameters of the Homicidal Chauffeur (Sec. 6.4: vp=2, ve=1, r=1, l=0.75)."""
+
+    vp: float = 2.0
+    ve: float = 1.0
+    r: float = 1.0
+    l: float = 0.75
+
+    def __post_init__(self) -> None:
+        for name in ("vp", "r", "l"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InvalidParameter(f"{name} must be a positive finite number, got {value!r}")
+        if not (math.isfinite(self.ve) and self.ve >= 0):
+            raise InvalidParameter(f"ve must be a finite number >= 0, got {self.ve!r}")
+
+    @property
+    def gamma(self) -> float:
+        """Speed ratio gamma = ve / vp (Example 1)."""
+        return self.ve / self.vp
+
+    def with_ve(self, ve: float) -> "Game":
+        return Game(self.vp, ve, self.r, self.l)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def isaacs_capture_condition(game: Game) -> bool:
+    """True when the pursuer can capture from every initial state (Isaacs; Eq. 5.9).
+
+    l/r > sqrt(1 - gamma^2) + asin(gamma) - 1, gamma = ve/vp < 1. The printed Eq. 5.9 agrees with
+    Isaacs (1965) and Basar & Olsder; it is not taken on trust: tests/test_capture.py solves
+    the HJI independently of this formula on both sides of the threshold and checks that V* is
+    finite on the whole box exactly when this function says so.
+    """
+    g = game.gamma
+    if g >= 1.0:
+        return False
+    return game.l / game.r > math.sqrt(1.0 - g * g) + math.asin(g) - 1.0
+
+
+def capture_threshold_l(game: Game) -> float:
+    """The capture radius l* at which Eq. 5.9 holds with equality (for the game's vp, ve, r)."""
+    g = game.gamma
+    if g >= 1.0:
+        return math.inf
+    return game.r * (math.sqrt(1.0 - g * g) + math.asin(g) - 1.0)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Pursuer pose in absolute coordinates (Eq. 7.2): position and heading y3."""
+
+    y1: float
+    y2: float
+    y3: float
+
+
+def reduced_velocity(game: Game, x: np.ndarray, u: float, d: float) -> np.ndarray:
+    """f(x, u, d) = f_P + f_E (Eq. 5.1, 5.7, 5.8) at one state."""
+    w = game.vp * u / game.r
+    return np.array(
+        [-w * x[1] + game.ve * math.sin(d), w * x[0] - game.vp + game.ve * math.cos(d)]
+    )
+
+
+def to_reduced(evader: np.ndarray, pursuer: Pose) -> np.ndarray:
+    """Y(x, y) of Eq. 7.4: the evader's position in the pursuer's frame.
+
+    With headings measured from +x2 towards +x1 the pursuer's forward unit vector is
+    (sin y3, cos y3) and its right unit vector (cos y3, -sin y3); the reduced coordinates are the
+    projections on (right, forward).
+    """
+    dx1 = evader[0] - pursuer.y1
+    dx2 = evader[1] - pursuer.y2
+    c, s = math.cos(pursuer.y3), math.sin(pursuer.y3)
+    return np.array([dx1 * c - dx2 * s, dx1 * s + dx2 * c])
+
+
+def from_reduced(x: np.ndarray, pursuer: Pose) -> np.ndarray:
+    """Inverse of `to_reduced` for a known pursuer pose: the evader's absolute position."""
+    c, s = math.cos(pursuer.y3), math.sin(pursuer.y3)
+    return np.array(
+        [pursuer.y1 + x[0] * c + x[1] * s, pursuer.y2 - x[0] * s + x[1] * c]
+    )
+
+
+def pursuer_step(game: Game, pose: Pose, u: float, dt: float) -> Pose:
+    """Exact flow of Eq. 7.2 for a constant u over dt: Y_P^-1 of Eq. 7.5 over one hold.
+
+    Eq. 7.5 as printed drops the speed factors; the physically right integrals are
+    y1 += int vp sin(y3), y2 += int vp cos(y3), y3 += int vp u / r.
+    """
+    w = game.vp * u / game.r
+    if abs(w) < 1e-12:
+        return Pose(
+            pose.y1 + game.vp * dt * math.sin(pose.y3),
+            pose.y2 + game.vp * dt * math.cos(pose.y3),
+            pose.y3,
+        )
+    th1 = pose.y3 + w * dt
+    rad = game.vp / w
+    return Pose(
+        pose.y1 + rad * (math.cos(pose.y3) - math.cos(th1)),
+        pose.y2 + rad * (math.sin(th1) - math.sin(pose.y3)),
+        th1,
+    )
+
+
+def evader_step(game: Game, evader: np.ndarray, heading_abs: float, dt: float) -> np.ndarray:
+    """Eq. 7.1 (Y_E^-1 of Eq. 7.6 with the speed factor ve): constant absolute heading over dt."""
+    return evader + game.ve * dt * np.array([math.sin(heading_abs), math.cos(heading_abs)])
+
+
+def relative_heading_to_absolute(d: float, pose: Pose) -> float:
+    """The reduced-frame heading d is measured from the pursuer's heading: d_abs = d + y3."""
+    return d + pose.y3

@@ -1,0 +1,74 @@
+"""The objective library of the pursuer (Eq. 5.19 / 6.22) and its look-ahead flow.
+
+m1(x) = argmin_u |x(t + Dt)|,  m2(x) = argmax_u |x(t + Dt)|: minimise / maximise the distance to
+the evader after a look-ahead Dt, the evader assumed still (f_E = 0, Sec. 5.4.1). For a constant u
+the pursuer-only reduced flow is an exact rotation about the turn centre (r/u, 0) at the rate
+vp u / r (straight translation for u = 0), so the look-ahead needs no integration.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+LOOKAHEAD_S = 0.5  # Dt; the dissertation leaves it open ("any finite horizon", Sec. 6.3.4)
+LIBRARY = ("min_distance", "max_distance")
+
+
+@nb.njit(cache=True, inline="always")
+def lookahead_dist2(x1, x2, u, vp, r, dt):
+    """|x(t + dt)|^2 under the pursuer-only flow with constant u (exact)."""
+    if abs(u) < 1e-12:
+        y2 = x2 - vp * dt
+        return x1 * x1 + y2 * y2
+    c1 = r / u
+    a = vp * u / r * dt
+    ca, sa = math.cos(a), math.sin(a)
+    y1 = x1 - c1
+    y2 = x2
+    z1 = c1 + ca * y1 - sa * y2
+    z2 = sa * y1 + ca * y2
+    return z1 * z1 + z2 * z2
+
+
+@nb.njit(cache=True)
+def law_u(x1, x2, law, u_vals, vp, r, dt):
+    """u of library law `law` (0: min distance, 1: max distance) at one state; ties go to the
+    smaller |u| (the straighter path)."""
+    best_u = 0.0
+    best = 0.0
+    first = True
+    for q in range(u_vals.shape[0]):
+        u = u_vals[q]
+        d2 = lookahead_dist2(x1, x2, u, vp, r, dt)
+        score = d2 if law == 0 else -d2
+        if first or score < best - 1e-12 or (abs(score - best) <= 1e-12 and abs(u) < abs(best_u)):
+            best = score
+            best_u = u
+            first = False
+    return best_u
+
+
+@nb.njit(cache=True)
+def law_grid(labels, laws, axis, u_vals, vp, r, dt):
+    """u at every node for a partition: laws[k] is the library law of label k (-1: none)."""
+    n = axis.shape[0]
+    out = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            k = labels[i, j]
+            if k > 0 and laws[k] >= 0:
+                out[i, j] = law_u(axis[i], axis[j], laws[k], u_vals, vp, r, dt)
+    return out
+
+
+def law_index(name: str) -> int:
+    return LIBRARY.index(name)
+
+
+def apply_law(name: str, x: np.ndarray, u_vals: np.ndarray, vp: float, r: float,
+              dt: float = LOOKAHEAD_S) -> float:
+    """The library law `name` at a continuous state."""
+    return float(law_u(float(x[0]), float(x[1]), law_index(name), u_vals, vp, r, dt))

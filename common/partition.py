@@ -1,0 +1,176 @@
+"""Partitions of the state space and their update (Ch. 5.4, Sec. 6.3.4).
+
+A partition is an int8 label array over the grid (0 = sigma_0 = the target, 1..q) plus one library
+law per label (Eq. 5.12-5.14 / 6.4-6.6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InvalidParameter
+from .game import Game
+from .grid import Controls, Grid
+from .laws import LIBRARY, LOOKAHEAD_S, law_grid, law_index
+from .solvers import ValueFunction, solve_hjb, target_mask
+
+SIGMA0, SIGMA1, SIGMA2 = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Partition:
+    grid: Grid
+    labels: np.ndarray  # (n, n) int8
+    laws: tuple[str, ...]  # laws[k - 1] is the law of sigma_k
+    lookahead: float = LOOKAHEAD_S
+
+    def __post_init__(self) -> None:
+        if self.labels.shape != (self.grid.n, self.grid.n):
+            raise InvalidParameter(f"labels must have shape {(self.grid.n, self.grid.n)}")
+        for name in self.laws:
+            if name not in LIBRARY:
+                raise InvalidParameter(f"unknown law {name!r}; the library has {LIBRARY}")
+        if int(self.labels.max()) > len(self.laws) or int(self.labels.min()) < 0:
+            raise InvalidParameter("labels must lie in 0..q with q the number of laws")
+
+    @property
+    def q(self) -> int:
+        return len(self.laws)
+
+    def label_at(self, x: np.ndarray) -> int:
+        """The partition of a continuous state: that of its nearest node (outside the box the
+        nearest edge node)."""
+        i, j = self.grid.node_of(x)
+        return int(self.labels[i, j])
+
+    def law_codes(self) -> np.ndarray:
+        return np.array([-1] + [law_index(n) for n in self.laws], dtype=np.int64)
+
+    def u_grid(self, game: Game, controls: Controls) -> np.ndarray:
+        """The switched law M(x) = m^T I (Eq. 5.12) at every node."""
+        return law_grid(self.labels, self.law_codes(), self.grid.axis, controls.u, game.vp,
+                        game.r, self.lookahead)
+
+
+def initial_partition(game: Game, grid: Grid, lookahead: float = LOOKAHEAD_S) -> Partition:
+    """P0 of Eq. 5.20: sigma_0 = T, sigma_2 = the two discs |x -+ (r, 0)| < r - l, sigma_1 the rest.
+
+    With f_E = 0 the sigma_1 law circles a state inside the turn circle about the turn centre; it
+    comes within |r - rho| of the pursuer, rho its distance to the centre, so it is captured
+    exactly when rho >= r - l: the discs are what the min-distance law cannot capture.
+    """
+    X1, X2 = grid.mesh()
+    labels = np.full((grid.n, grid.n), SIGMA1, dtype=np.int8)
+    rad = game.r - game.l
+    if rad > 0:
+        for c in (game.r, -game.r):
+            labels[(X1 - c) ** 2 + X2 ** 2 < rad * rad] = SIGMA2
+    labels[target_mask(game, grid)] = SIGMA0
+    return Partition(grid, labels, ("min_distance", "max_distance"), lookahead)
+
+
+@dataclass(frozen=True)
+class Update:
+    """The result of one control update: the new partition and what computing it cost."""
+
+    partition: Partition
+    ve_hat: float
+    value: ValueFunction | None
+    nodes_touched: int
+    seconds: float
+
+
+def update_partition(game: Game, ve_hat: float, grid: Grid, controls: Controls = Controls(),
+                     p0: Partition | None = None, method: str = "fmsl") -> Update:
+    """Criterion 3 of Sec. 6.3.4 via Prop. 4.
+
+    With D = sigma_2 of P0, sigma_0 absorbing and the sigma_1 law played everywhere else, solve
+    Eq. 5.32 for the evader of speed ve_hat; every sigma_1 node with V < inf -- from where the
+    evader can force entry into sigma_2 before capture -- joins sigma_2. The reach set of D is
+    closed under reaching it, so the update is computed from P0 each time (monotone in ve_hat).
+    Criteria 1 and 2 hold when vp > ve_hat (Dulac, Example 4; `sigma2_exits_by_dulac`).
+    """
+    if not (math.isfinite(ve_hat) and ve_hat >= 0):
+        raise InvalidParameter(f"ve_hat must be a finite speed >= 0, got {ve_hat!r}")
+    p0 = initial_partition(game, grid) if p0 is None else p0
+    d_set = p0.labels == SIGMA2
+    if not d_set.any():
+        # no sigma_2 node to reach: nothing to update
+        return Update(p0, ve_hat, None, 0, 0.0)
+    g_hat = game.with_ve(ve_hat)
+    sigma1_law = Partition(grid, np.where(p0.labels == SIGMA0, SIGMA0, SIGMA1).astype(np.int8),
+                           p0.laws[:1], p0.lookahead)
+    u_node = sigma1_law.u_grid(g_hat, controls)
+    vf = solve_hjb(g_hat, grid, d_set, u_node, avoid=p0.labels == SIGMA0, evader_reaches=True,
+                   controls=controls, method=method)
+    labels = p0.labels.copy()
+    labels[(labels == SIGMA1) & vf.finite] = SIGMA2
+    return Update(Partition(grid, labels, p0.laws, p0.lookahead), ve_hat, vf, vf.nodes_touched,
+                  vf.seconds)
+
+
+def sigma2_exits_by_dulac(game: Game) -> bool:
+    """Example 4: with z(x) = x2, div(z xdot) <= -vp + ve < 0 under the sigma_2 law (Eq. 5.34-5.39),
+    so no closed orbit lies in sigma_2 and trajectories leave it whenever vp > ve."""
+    return game.vp > game.ve
+
+
+def invariant_nodes(partition: Partition, k: int, game: Game,
+                    controls: Controls = Controls(), method: str = "fmsl") -> np.ndarray:
+    """Nodes of sigma_k from where the evader keeps the state in sigma_k forever (Eq. 5.33).
+
+    The evader maximises the time to leave sigma_k against sigma_k's law; V = inf marks the
+    invariant part (Sec. 5.4.3). Leaving into any other partition counts as leaving.
+    """
+    if not (1 <= k <= partition.q):
+        raise InvalidParameter(f"k must be a partition label in 1..{partition.q}, got {k}")
+    inside = partition.labels == k
+    if not inside.any():
+        return inside
+    target = ~inside
+    u_node = partition.u_grid(game, controls)
+    vf = solve_hjb(game, partition.grid, target, u_node, evader_reaches=False,
+                   controls=controls, method=method)
+    return inside & ~vf.finite
+
+
+def construct_partition(game: Game, grid: Grid, library: tuple[str, ...] = LIBRARY,
+                        controls: Controls = Controls(), lookahead: float = LOOKAHEAD_S,
+                        max_laws: int = 8) -> Partition:
+    """Alg. 4: build P0 from a library, with f_E = 0.
+
+    sigma_q collects the remaining states whose trajectory under some library law reaches
+    sigma_0 .. sigma_{q-1}; the first law (if it has one) that adds states is taken. States no
+    law can move on are left in a last, invariant partition (step 8).
+    """
+    for name in library:
+        if name not in LIBRARY:
+            raise InvalidParameter(f"unknown law {name!r}; the library has {LIBRARY}")
+    still = game.with_ve(0.0)
+    labels = np.full((grid.n, grid.n), -1, dtype=np.int8)
+    labels[target_mask(game, grid)] = SIGMA0
+    laws: list[str] = []
+    while (labels < 0).any() and len(laws) < max_laws:
+        reached_by = None
+        for name in library:
+            trial = Partition(grid, np.where(labels < 0, 1, 0).astype(np.int8), (name,),
+                              lookahead)
+            u_node = trial.u_grid(still, controls)
+            vf = solve_hjb(still, grid, labels >= 0, u_node, evader_reaches=True,
+                           controls=Controls(controls.n_u, 4))
+            new = (labels < 0) & vf.finite
+            if new.any():
+                reached_by = (name, new)
+                break
+        if reached_by is None:
+            break
+        laws.append(reached_by[0])
+        labels[reached_by[1]] = len(laws)
+    if (labels < 0).any():
+        # step 8: what no law moves on is the last (invariant) partition; it keeps the last law
+        laws.append(laws[-1] if laws else library[0])
+        labels[labels < 0] = len(laws)
+    return Partition(grid, labels, tuple(laws), lookahead)
