@@ -1,0 +1,154 @@
+"""The `swerve` command. Bad input: one line on stderr and exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..common.errors import SwerveError
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse would print usage + exit 2; keep it to one line
+        raise UsageError(message)
+
+
+def _positive(kind):
+    def conv(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a {kind.__name__}: {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
+        return value
+    return conv
+
+
+def _nonneg(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
+    return value
+
+
+def _build() -> argparse.ArgumentParser:
+    p = _Parser(prog="swerve", description="Partition-based pursuit-evasion control (Goode).")
+    sub = p.add_subparsers(dest="cmd", parser_class=_Parser)
+    solve = sub.add_parser("solve", help="compute a value function or a partition")
+    ssub = solve.add_subparsers(dest="what", parser_class=_Parser)
+    for name in ("hji", "partition"):
+        s = ssub.add_parser(name)
+        s.add_argument("--vp", type=_positive(float), default=2.0)
+        if name == "hji":
+            s.add_argument("--ve", type=_nonneg, default=1.0)
+            s.add_argument("--method", choices=("fmsl", "classic"), default="fmsl")
+        else:
+            s.add_argument("--ve-hat", type=_nonneg, default=1.0)
+        s.add_argument("--r", type=_positive(float), default=1.0)
+        s.add_argument("--l", type=_positive(float), default=0.75)
+        s.add_argument("--grid", type=_positive(int), default=51)
+        s.add_argument("--bound", type=_positive(float), default=10.0)
+        s.add_argument("--n-u", type=_positive(int), default=3)
+        s.add_argument("--n-d", type=_positive(int), default=36)
+        s.add_argument("--repeat", type=_positive(int), default=1)
+        s.add_argument("--out", type=Path, required=True)
+    plot = sub.add_parser("plot", help="draw a .npz written by `swerve solve`")
+    plot.add_argument("file", type=Path)
+    plot.add_argument("--out", type=Path, required=True)
+    return p
+
+
+def _solve(args) -> dict:
+    from ..common.game import Game
+    from ..common.grid import Controls, Grid
+    from ..common.partition import update_partition
+    from ..common.solvers import solve_hji
+
+    ve = args.ve if args.what == "hji" else args.ve_hat
+    game = Game(args.vp, ve, args.r, args.l)
+    grid = Grid(args.grid, args.bound)
+    controls = Controls(args.n_u, args.n_d)
+    if not args.out.parent.exists():
+        raise UsageError(f"output folder does not exist: {args.out.parent}")
+    times: list[float] = []
+    compile_s = 0.0
+    for k in range(args.repeat + (1 if args.repeat > 1 else 0)):
+        t0 = time.perf_counter()
+        if args.what == "hji":
+            result = solve_hji(game, grid, controls, method=args.method)
+            touched = result.nodes_touched
+        else:
+            result = update_partition(game, ve, grid, controls)
+            touched = result.nodes_touched
+        dt = time.perf_counter() - t0
+        if k == 0:
+            compile_s = dt  # first call: JIT compile (or cache load) + one solve
+        if k > 0 or args.repeat == 1:
+            times.append(dt)
+    params = {**game.as_dict(), **grid.as_dict(), **controls.as_dict()}
+    if args.what == "hji":
+        params["method"] = args.method
+        np.savez_compressed(args.out, x1=grid.axis, x2=grid.axis, V=result.V,
+                            params=json.dumps(params))
+    else:
+        params.update(ve_hat=ve, laws=list(result.partition.laws),
+                      lookahead=result.partition.lookahead)
+        np.savez_compressed(args.out, x1=grid.axis, x2=grid.axis, labels=result.partition.labels,
+                            params=json.dumps(params))
+    first_solve = min(times) if times else 0.0
+    return {
+        "compile_s": round(max(compile_s - first_solve, 0.0), 6),
+        "median_s": statistics.median(times),
+        "min_s": min(times),
+        "nodes_touched": int(touched),
+        "grid": grid.n,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _build()
+    try:
+        args = parser.parse_args(argv)
+        if args.cmd is None or (args.cmd == "solve" and args.what is None):
+            raise UsageError("missing command; try `swerve --help`")
+        if args.cmd == "solve":
+            summary = _solve(args)
+            if args.repeat > 1:
+                print(json.dumps(summary))
+            else:
+                print(f"wrote {args.out} ({summary['nodes_touched']} nodes touched, "
+                      f"{summary['median_s']:.3f} s)")
+        elif args.cmd == "plot":
+            from .plots import plot_npz
+
+            if not args.file.exists():
+                raise UsageError(f"no such file: {args.file}")
+            try:
+                out = plot_npz(args.file, args.out)
+            except (KeyError, ValueError, OSError) as exc:
+                raise UsageError(f"{args.file} is not a swerve .npz ({exc})") from None
+            print(f"wrote {out}")
+        return 0
+    except (UsageError, SwerveError) as exc:
+        print(f"swerve: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

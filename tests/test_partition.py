@@ -1,0 +1,86 @@
+import numpy as np
+import pytest
+
+from swerve.common.digraph import theorem10
+from swerve.common.feedback import evader_heading, pursuer_optimal_u, switched_u
+from swerve.common.grid import Grid
+from swerve.common.partition import (construct_partition, initial_partition,
+                                     sigma2_exits_by_dulac, update_partition)
+from swerve.common.solvers import solve_hji
+from swerve.sim.game_sim import play
+
+
+def test_update_at_zero_speed_is_p0(game, grid51):
+    p0 = initial_partition(game, grid51)
+    up = update_partition(game, 0.0, grid51)
+    assert np.array_equal(up.partition.labels, p0.labels)
+
+
+def test_sigma2_grows_monotonically(game):
+    grid = Grid(101, 10.0)
+    prev = None
+    sizes = []
+    for ve in (0.0, 0.2, 0.5, 0.8, 1.0, 1.4):
+        s2 = update_partition(game, ve, grid).partition.labels == 2
+        if prev is not None:
+            assert (s2 | prev).sum() == s2.sum()  # contains the previous sigma_2
+        prev = s2
+        sizes.append(int(s2.sum()))
+    assert sizes[-1] > sizes[0]
+
+
+def test_dulac_bound():
+    from swerve.common.game import Game
+    assert sigma2_exits_by_dulac(Game(2, 1))
+    assert not sigma2_exits_by_dulac(Game(1, 1))
+
+
+def test_alg4_finds_two_laws(game, grid51, controls):
+    p = construct_partition(game, grid51)
+    assert p.laws[0] == "min_distance"
+    assert (p.labels == 0).sum() == (initial_partition(game, grid51).labels == 0).sum()
+
+
+@pytest.mark.parametrize("A, expect", [
+    # Example 3: sigma_1 -> sigma_0, sigma_2 -> sigma_1: nilpotent, all in the capture set
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], (True, True, True)),
+    # cyclic: sigma_1 <-> sigma_2
+    ([[0, 0, 0], [1, 0, 1], [0, 1, 0]], (True, False, False)),
+    # invariant sigma_2 (loop edge)
+    ([[0, 0, 0], [1, 0, 0], [0, 0, 1]], (True, False, False)),
+    # sigma_2 never reaches sigma_0 and sigma_3 leads into it
+    ([[0, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 1, 0]], (True, True, False, False)),
+])
+def test_theorem10(A, expect):
+    v = theorem10(np.array(A))
+    assert v.in_capture_set == expect
+    for ok, why in zip(v.in_capture_set, v.reasons):
+        assert ok or why
+
+
+@pytest.mark.xfail(strict=True, reason="known: switched law does not yet capture from (2,0), "
+                                        "see the note on issue 2")
+def test_switched_law_captures_from_2_0(game, controls):
+    grid = Grid(101, 10.0)
+    vf = solve_hji(game, grid)
+    part = update_partition(game, game.ve, grid).partition
+    tr = play(game, np.array([2.0, 0.0]), lambda x: switched_u(x, part, game, controls),
+              lambda x: evader_heading(x, vf, game, controls), t_max=60.0)
+    assert tr.captured
+
+
+def test_optimal_pursuer_captures_and_evader_escapes_when_condition_fails(controls):
+    from swerve.common.game import Game
+    game = Game(2.0, 1.0, 1.0, 0.75)
+    grid = Grid(201, 10.0)
+    vf = solve_hji(game, grid)
+    tr = play(game, np.array([2.0, 0.0]), lambda x: pursuer_optimal_u(x, vf, game, controls),
+              lambda x: evader_heading(x, vf, game, controls), t_max=30.0)
+    assert tr.captured and tr.capture_time == pytest.approx(grid.interpolate(vf.V, [2, 0]),
+                                                            rel=0.25)
+    fast = Game(2.0, 1.8, 1.0, 0.3)  # Eq. 5.9 fails
+    g2 = Grid(101, 10.0)
+    vf2 = solve_hji(fast, g2)
+    tr2 = play(fast, np.array([2.0, 0.0]), lambda x: pursuer_optimal_u(x, vf2, fast, controls),
+               lambda x: evader_heading(x, vf2, fast, controls), t_max=30.0)
+    assert not tr2.captured

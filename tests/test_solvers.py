@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+from swerve.common.errors import InvalidParameter
+from swerve.common.game import Game, isaacs_capture_condition
+from swerve.common.grid import Grid
+from swerve.common.partition import initial_partition
+from swerve.common.solvers import solve_hjb, solve_hji
+
+
+def test_fmsl_matches_value_iteration_hji(game):
+    grid = Grid(31, 6.0)
+    fast = solve_hji(game, grid, method="fmsl")
+    slow = solve_hji(game, grid, method="classic")
+    assert np.array_equal(np.isfinite(fast.V), np.isfinite(slow.V))
+    both = np.isfinite(fast.V)
+    assert np.abs(fast.V[both] - slow.V[both]).max() < 0.05  # same equations: stopping error only
+
+
+def test_fmsl_matches_value_iteration_hjb(game, controls):
+    grid = Grid(41, 5.0)
+    p0 = initial_partition(game, grid)
+    u = p0.u_grid(game, controls)
+    d_set = p0.labels == 2
+    for reaches in (True, False):
+        target = d_set if reaches else p0.labels != 1
+        kw = dict(avoid=p0.labels == 0) if reaches else {}
+        fast = solve_hjb(game, grid, target, u, evader_reaches=reaches, method="fmsl", **kw)
+        slow = solve_hjb(game, grid, target, u, evader_reaches=reaches, method="classic", **kw)
+        assert np.array_equal(np.isfinite(fast.V), np.isfinite(slow.V))
+        both = np.isfinite(fast.V)
+        assert np.abs(fast.V[both] - slow.V[both]).max() < 0.05
+        if reaches:
+            assert fast.nodes_touched < grid.n ** 2 / 4  # only nodes near sigma_2 are touched
+
+
+def test_head_on_pursuit_time(game):
+    """Straight ahead at distance 5 the evader flees and the pursuer closes at vp - ve."""
+    grid = Grid(101, 10.0)
+    V = solve_hji(game, grid).V
+    assert grid.interpolate(V, np.array([0.0, 5.0])) == pytest.approx((5 - game.l) / 1.0, rel=0.06)
+
+
+def test_box_edge_does_not_leak(game):
+    """Enlarging the box (same dx) changes V inside the original box by less than the
+    discretization error (the V difference between grids dx and dx/2 at the same place)."""
+    small = solve_hji(game, Grid(51, 10.0)).V
+    big = solve_hji(game, Grid(71, 14.0)).V[10:61, 10:61]
+    fine = solve_hji(game, Grid(101, 10.0)).V[::2, ::2]
+    edge_change = np.abs(small - big)
+    disc_error = np.abs(small - fine)
+    assert np.isfinite(small).all() and np.isfinite(big).all()
+    assert np.median(edge_change) <= np.median(disc_error)
+    assert edge_change.max() <= disc_error.max()
+
+
+@pytest.mark.parametrize("l, captures", [(0.7, True), (0.3, False)])
+def test_isaacs_condition_matches_finite_value(l, captures):
+    """gamma = 0.9, threshold l* = 0.556: V* finite on the whole box exactly when Eq. 5.9 holds."""
+    game = Game(2.0, 1.8, 1.0, l)
+    assert isaacs_capture_condition(game) is captures
+    V = solve_hji(game, Grid(101, 10.0)).V
+    assert bool(np.isfinite(V).all()) is captures
+
+
+def test_target_must_hold_a_node():
+    with pytest.raises(InvalidParameter):
+        solve_hji(Game(l=0.1), Grid(20, 10.0))
