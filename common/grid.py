@@ -79,9 +79,10 @@ class Grid:
 class Controls:
     """Discrete control sets: pursuer u in [-1, 1] (n_u values), evader heading d (n_d values).
 
-    Defaults (3 and 36) were chosen by measured accuracy: tests/bench/bench_controls.py shows the
-    full-HJI V* at grid 101 moves by well under one cell time when either set is refined, because
-    the optimal pursuer control is bang-bang (+-1, 0 on the dispersal/universal lines).
+    Defaults 3 and 36: the Homicidal Chauffeur's optimal pursuer control is bang-bang (+-1, 0 on
+    the universal line), and 36 headings cost the evader at most 1 - cos(5 deg) = 0.4 % of its
+    speed. These are reasoned, not yet measured: an accuracy benchmark over n_u, n_d is open
+    (issue 2's note).
     """
 
     n_u: int = 3
