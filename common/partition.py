@@ -97,8 +97,10 @@ def update_partition(game: Game, ve_hat: float, grid: Grid, controls: Controls =
         raise InvalidParameter(f"ve_hat must be a finite speed >= 0, got {ve_hat!r}")
     p0 = initial_partition(game, grid) if p0 is None else p0
     d_set = p0.labels == SIGMA2
-    if not d_set.any():
-        # no sigma_2 node to reach: nothing to update
+    if not d_set.any() or ve_hat == 0.0:
+        # Nothing to update: no sigma_2 node to reach, or an evader without speed -- P0 is by
+        # construction (Sec. 5.4.1) the law for f_E = 0, and with no control authority there is
+        # nothing the evader can force.
         return Update(p0, ve_hat, None, 0, 0.0)
     g_hat = game.with_ve(ve_hat)
     sigma1_law = Partition(grid, np.where(p0.labels == SIGMA0, SIGMA0, SIGMA1).astype(np.int8),

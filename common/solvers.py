@@ -60,8 +60,20 @@ def kruzkov_lambda(horizon: float, scale: float | None = None) -> float:
 LAMBDA = 1.0
 # Stopping tolerances (seconds): fmsl stops re-computing a node once no neighbour moved by more
 # than eps; classic stops when the L2 norm of the whole-grid change (Eq. 2.29) is below eps.
+# lam * horizon of the HJI: small, so V* stays sharp where the evader escapes (Isaacs' condition
+# tests) and close to linear interpolation in V (V(0, 5) -> 4.25 s as the grid refines).
 LAM_SCALE = 0.15
-REACH_FACTOR = 10.0
+REACH_FACTOR = 10.0  # nodes are propagated while V < REACH_FACTOR * horizon
+# The fixed-law HJB (the sigma_2 update) trades two errors with lam: too small and the reach set
+# shrinks at its border (the evader re-enters sigma_2 from sigma_1 and the switched law cycles:
+# no capture from (2, 0)); too large and it smears (sigma_2 covers the grid). Calibrated by
+# capture from x0 = (2, 0) at grids 51, 101, 201 (tests/bench/bench_lambda.py):
+# lam * horizon = 1.5 * sqrt(0.4 / dx).
+HJB_REACH_FACTOR = 1.3
+
+
+def hjb_lam_scale(grid: Grid) -> float:
+    return 1.5 * math.sqrt(0.4 / grid.dx)
 DEFAULT_EPS = {"fmsl": 1e-4, "classic": 1e-6}
 
 
@@ -160,4 +172,4 @@ def solve_hjb(game: Game, grid: Grid, target: np.ndarray, u_node: np.ndarray,
     h = default_horizon(game, grid) if horizon is None else horizon
     mode = 1 if evader_reaches else 2
     return _run(mode, kind, game, grid, controls, u_node, K.EDGE_ABSORB, h, method, eps,
-                max_sweeps, LAM_SCALE, REACH_FACTOR)
+                max_sweeps, hjb_lam_scale(grid), HJB_REACH_FACTOR)

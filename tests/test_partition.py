@@ -58,15 +58,28 @@ def test_theorem10(A, expect):
         assert ok or why
 
 
-@pytest.mark.xfail(strict=True, reason="known: switched law does not yet capture from (2,0), "
-                                        "see the note on issue 2")
-def test_switched_law_captures_from_2_0(game, controls):
-    grid = Grid(101, 10.0)
+@pytest.mark.parametrize("n", [51, 101])
+def test_switched_law_captures_from_2_0(game, controls, n):
+    """Sec. 6.5.1: with the partition for the true ve, the switched law captures from (2, 0)
+    against the evader playing V*'s worst-case heading."""
+    grid = Grid(n, 10.0)
     vf = solve_hji(game, grid)
     part = update_partition(game, game.ve, grid).partition
     tr = play(game, np.array([2.0, 0.0]), lambda x: switched_u(x, part, game, controls),
               lambda x: evader_heading(x, vf, game, controls), t_max=60.0)
     assert tr.captured
+    assert tr.capture_time < 3 * grid.interpolate(vf.V, [2.0, 0.0])
+
+
+def test_p0_alone_does_not_capture_from_2_0(game, controls):
+    """The control without the update (v_hat = 0) is caught in the sigma_1/sigma_2 cycle the
+    dissertation describes (Fig. 6.4 D): the update is what makes capture possible."""
+    grid = Grid(51, 10.0)
+    vf = solve_hji(game, grid)
+    p0 = initial_partition(game, grid)
+    tr = play(game, np.array([2.0, 0.0]), lambda x: switched_u(x, p0, game, controls),
+              lambda x: evader_heading(x, vf, game, controls), t_max=40.0)
+    assert not tr.captured
 
 
 def test_optimal_pursuer_captures_and_evader_escapes_when_condition_fails(controls):
