@@ -26,6 +26,7 @@ AVOID = 2  # z = 0 (V = inf), absorbing
 # edge treatment for foot points outside the box
 EDGE_ABSORB = 0  # leaving the box = never reaching the target (HJB problems)
 EDGE_FARFIELD = 1  # HJI: V extrapolated outward with the far-field slope 1/(vp - ve)
+EDGE_TARGET = 2  # leaving the box counts as reaching the target (leaving a partition, Eq. 5.33)
 
 
 @nb.njit(cache=True, inline="always")
@@ -76,6 +77,8 @@ def foot_value(z, n, lo, dx, p1, p2, k_self, edge, lam, far_slope):
     hi = lo + (n - 1) * dx
     if p1 >= lo and p1 <= hi and p2 >= lo and p2 <= hi:
         return _interp_split(z, n, lo, dx, p1, p2, k_self)
+    if edge == EDGE_TARGET:
+        return 0.0, 1.0
     if edge == EDGE_ABSORB or far_slope <= 0.0:
         return 0.0, 0.0
     q1 = min(max(p1, lo), hi)

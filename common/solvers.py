@@ -11,8 +11,9 @@ Reading V:
   itself rounds to 1 beyond V = 37 s in double precision).
 
 Box edge: HJI foot points outside the box use the far-field extrapolation of
-kernels.foot_value (V grows with slope 1/(vp - ve) outward); in the HJB problems a state that
-leaves the box is taken not to reach the target set.
+kernels.foot_value (V grows with slope 1/(vp - ve) outward). In the reaching HJB (Eq. 5.32) a
+state that leaves the box is taken not to reach the target set; in the avoiding one (Eq. 5.33)
+it has left the partition (it is not trapped in it).
 """
 
 from __future__ import annotations
@@ -171,5 +172,6 @@ def solve_hjb(game: Game, grid: Grid, target: np.ndarray, u_node: np.ndarray,
         kind[avoid & ~target] = K.AVOID
     h = default_horizon(game, grid) if horizon is None else horizon
     mode = 1 if evader_reaches else 2
-    return _run(mode, kind, game, grid, controls, u_node, K.EDGE_ABSORB, h, method, eps,
+    edge = K.EDGE_ABSORB if evader_reaches else K.EDGE_TARGET
+    return _run(mode, kind, game, grid, controls, u_node, edge, h, method, eps,
                 max_sweeps, hjb_lam_scale(grid), HJB_REACH_FACTOR)

@@ -97,3 +97,16 @@ def test_optimal_pursuer_captures_and_evader_escapes_when_condition_fails(contro
     tr2 = play(fast, np.array([2.0, 0.0]), lambda x: pursuer_optimal_u(x, vf2, fast, controls),
                lambda x: evader_heading(x, vf2, fast, controls), t_max=30.0)
     assert not tr2.captured
+
+
+def test_example3_adjacency_and_theorem10(game, grid51, controls):
+    """Example 3: P0 with f_E = 0 gives sigma_1 -> sigma_0 and sigma_2 -> sigma_1 only. With the
+    true ve, P0 fails Theorem 10 and the updated partition passes it."""
+    from swerve.common.digraph import adjacency
+    p0 = initial_partition(game, grid51)
+    A0 = adjacency(p0, game.with_ve(0.0), controls)
+    assert A0.tolist() == [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+    assert all(theorem10(A0).in_capture_set)
+    assert not any(theorem10(adjacency(p0, game, controls)).in_capture_set[1:])
+    up = update_partition(game, game.ve, grid51).partition
+    assert all(theorem10(adjacency(up, game, controls)).in_capture_set)
