@@ -28,6 +28,8 @@ test: $(STAMP)
 bench: $(STAMP)
 	mkdir -p tests/bench/out
 	$(BIN)/python tests/bench/bench_update.py
+	$(BIN)/python tests/bench/bench_fig510.py 51
+	$(BIN)/python tests/bench/bench_lambda.py 51 101
 
 clean:
 	rm -rf $(VENV) runs tests/bench/out

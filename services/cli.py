@@ -66,6 +66,10 @@ def _build() -> argparse.ArgumentParser:
         s.add_argument("--n-d", type=_positive(int), default=36)
         s.add_argument("--repeat", type=_positive(int), default=1)
         s.add_argument("--out", type=Path, required=True)
+    rs = sub.add_parser("robot-sim", help="a simulated iRobot on a pseudo-terminal")
+    rs.add_argument("--model", choices=("create", "roomba500", "create2"), default="create2")
+    rs.add_argument("--print-port", action="store_true", help="print the device path first")
+    rs.add_argument("--link", type=Path, help="stable symlink to create for the device")
     plot = sub.add_parser("plot", help="draw a .npz written by `swerve solve`")
     plot.add_argument("file", type=Path)
     plot.add_argument("--out", type=Path, required=True)
@@ -119,6 +123,28 @@ def _solve(args) -> dict:
     }
 
 
+def _robot_sim(args) -> int:
+    import signal
+    import threading
+
+    from ..sim.oi_robot_sim import RobotSim
+
+    if args.link is not None and not args.link.parent.exists():
+        raise UsageError(f"folder for --link does not exist: {args.link.parent}")
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    sim = RobotSim(args.model, link=str(args.link) if args.link else None).start()
+    try:
+        if args.print_port:
+            print(sim.port, flush=True)
+        while not done.wait(0.5):
+            pass
+    finally:
+        sim.stop()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _build()
     try:
@@ -132,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"wrote {args.out} ({summary['nodes_touched']} nodes touched, "
                       f"{summary['median_s']:.3f} s)")
+        elif args.cmd == "robot-sim":
+            return _robot_sim(args)
         elif args.cmd == "plot":
             from .plots import plot_npz
 

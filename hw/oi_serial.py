@@ -1,0 +1,100 @@
+"""Serial link to the robot on pyserial: a device path or any pyserial URL, the model's baud,
+timeouts, and reopening with back-off when the line dies mid-session."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import serial
+
+from ..common.errors import SwerveError
+
+log = logging.getLogger("swerve.hw.serial")
+
+
+class LinkError(SwerveError, OSError):
+    """The serial port cannot be opened or has gone away and could not be reopened in time."""
+
+
+class SerialLink:
+    def __init__(self, port: str, baud: int, timeout: float = 0.05,
+                 reconnect_s: float = 10.0) -> None:
+        self.port_name, self.baud, self.timeout, self.reconnect_s = port, baud, timeout, reconnect_s
+        self._ser: serial.SerialBase | None = None
+        self._wlock = threading.Lock()
+        self.reconnects = 0
+        self.open()
+
+    def open(self) -> None:
+        try:
+            self._ser = serial.serial_for_url(self.port_name, baudrate=self.baud, bytesize=8,
+                                              parity="N", stopbits=1, timeout=self.timeout,
+                                              write_timeout=1.0)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise LinkError(f"cannot open {self.port_name}: {exc}") from None
+
+    def close(self) -> None:
+        if self._ser is not None:
+            try:
+                self._ser.close()
+            except (serial.SerialException, OSError):
+                pass
+            self._ser = None
+
+    def reopen(self) -> None:
+        """Reopen with exponential back-off (50 ms .. 1 s) for at most reconnect_s."""
+        self.close()
+        deadline = time.monotonic() + self.reconnect_s
+        wait = 0.05
+        while True:
+            try:
+                self.open()
+                self.reconnects += 1
+                log.warning("reopened %s (reconnect %d)", self.port_name, self.reconnects)
+                return
+            except LinkError:
+                if time.monotonic() + wait > deadline:
+                    raise
+                time.sleep(wait)
+                wait = min(wait * 2, 1.0)
+
+    def write(self, data: bytes) -> None:
+        with self._wlock:
+            for attempt in range(2):
+                try:
+                    if self._ser is None:
+                        raise serial.SerialException("closed")
+                    self._ser.write(data)
+                    self._ser.flush()
+                    return
+                except (serial.SerialException, OSError):
+                    if attempt:
+                        raise LinkError(f"write to {self.port_name} failed") from None
+                    self.reopen()
+
+    def read(self, n: int = 4096) -> bytes:
+        """Up to n bytes (waits at most the timeout). A dead line is reopened."""
+        try:
+            if self._ser is None:
+                raise serial.SerialException("closed")
+            waiting = self._ser.in_waiting
+            return self._ser.read(max(1, min(n, waiting)) if waiting else 1)
+        except (serial.SerialException, OSError):
+            self.reopen()
+            return b""
+
+    def read_exact(self, n: int, timeout: float) -> bytes:
+        out = bytearray()
+        deadline = time.monotonic() + timeout
+        while len(out) < n and time.monotonic() < deadline:
+            out += self.read(n - len(out))
+        return bytes(out)
+
+    def flush_input(self) -> None:
+        try:
+            if self._ser is not None:
+                self._ser.reset_input_buffer()
+        except (serial.SerialException, OSError):
+            pass

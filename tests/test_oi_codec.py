@@ -1,0 +1,103 @@
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swerve.hw import oi_commands as C
+from swerve.hw import oi_packets as P
+from swerve.hw.oi_packets import Model, OIError
+from swerve.hw.oi_stream import StreamParser
+
+
+def test_drive_encodings_from_the_spec():
+    assert list(C.drive(-200, 500)) == [137, 255, 56, 1, 244]
+    assert list(C.drive(100, C.STRAIGHT)) == [137, 0, 100, 127, 255]
+    assert list(C.drive(100, 32768)) == [137, 0, 100, 128, 0]
+    assert list(C.drive(200, C.SPIN_CW)) == [137, 0, 200, 255, 255]
+    assert list(C.drive(200, C.SPIN_CCW)) == [137, 0, 200, 0, 1]
+    assert list(C.drive_direct(100, -100)) == [145, 0, 100, 255, 156]
+
+
+@pytest.mark.parametrize("call", [
+    lambda: C.drive(501, 100), lambda: C.drive(0, 2001), lambda: C.drive(10, 0),
+    lambda: C.drive_direct(0, -600), lambda: C.baud(12345), lambda: C.leds(0, 256, 0),
+    lambda: C.reset(Model.ROOMBA500), lambda: C.stop(Model.CREATE1),
+    lambda: C.sensors(Model.CREATE1, 43), lambda: C.query_list(Model.CREATE2, [59]),
+    lambda: C.song(Model.CREATE2, 5, [(60, 8)]), lambda: C.stream(Model.CREATE2, [100, 100, 100]),
+])
+def test_out_of_range_is_rejected(call):
+    with pytest.raises(OIError):
+        call()
+
+
+@pytest.mark.parametrize("gid, size", [(0, 26), (1, 10), (2, 6), (3, 10), (4, 14), (5, 12),
+                                       (6, 52), (100, 80), (101, 28), (106, 12), (107, 9)])
+def test_group_sizes(gid, size):
+    assert P.size_of(gid, Model.CREATE2) == size
+
+
+@pytest.mark.parametrize("model", list(Model))
+def test_every_packet_round_trips(model):
+    for pid in P.packet_ids(model):
+        _, size, signed = P.spec(pid, model)
+        for v in ({0, 1, -1, 127, -128, 255} if size == 1 else {0, 1, -1, 1234, -1234, 32767, -32768}):
+            lo = -(1 << (8 * size - 1)) if signed else 0
+            hi = (1 << (8 * size - (1 if signed else 0))) - 1
+            if lo <= v <= hi:
+                assert P.decode_values(pid, P.encode_value(pid, v, model), model) == {pid: v}
+
+
+def test_encoder_signedness_per_model():
+    raw = bytes([0xFF, 0xF0])
+    assert P.decode_values(43, raw, Model.ROOMBA500) == {43: 0xFFF0}
+    assert P.decode_values(43, raw, Model.CREATE2) == {43: -16}
+
+
+def test_checksum_examples():
+    assert sum([19, 5, 29, 2, 25, 13, 0, 163]) % 256 == 0
+    assert P.checksum(bytes([5, 29, 2, 25, 13, 0])) == 163
+    assert P.checksum(bytes([6, 43, 0x12, 0x34, 44, 0xFF, 0xF0])) == 91
+
+
+def frame(ids, values, model=Model.CREATE2):
+    body = bytearray()
+    for pid, v in zip(ids, values):
+        body.append(pid)
+        body += P.encode_value(pid, v, model)
+    return bytes([19, len(body)]) + bytes(body) + bytes([P.checksum(bytes([len(body)]) + bytes(body))])
+
+
+def test_parser_resyncs_after_garbage_and_text():
+    ids = [7, 43, 44]
+    p = StreamParser(Model.CREATE2, ids)
+    good = frame(ids, [3, 100, -5])
+    bad = bytearray(good)
+    bad[4] ^= 0x01  # a data byte: checksum fails
+    data = b"bbox vars restored!\r\n" + bytes([19, 19, 6]) + bytes(bad) + good + b"\x13" + good
+    out = p.feed(data)
+    assert out == [{7: 3, 43: 100, 44: -5}] * 2
+    assert p.stats.bad_checksum >= 1 and p.stats.bytes_dropped > 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.one_of(st.binary(max_size=12),
+                          st.tuples(st.integers(0, 15), st.integers(-32768, 32767),
+                                    st.integers(-32768, 32767))), max_size=30),
+       st.integers(1, 7))
+def test_parser_never_yields_a_wrong_frame(chunks, split):
+    ids = [7, 43, 44]
+    p = StreamParser(Model.CREATE2, ids)
+    stream, sent = bytearray(), []
+    for c in chunks:
+        if isinstance(c, tuple):
+            stream += frame(ids, list(c))
+            sent.append({7: c[0], 43: c[1], 44: c[2]})
+        else:
+            stream += c
+    got = []
+    for i in range(0, len(stream), split):
+        got += p.feed(bytes(stream[i:i + split]))
+    for g in got:  # every frame it yields passed its checksum and is well-formed
+        assert set(g) == {7, 43, 44}
+    # frames separated by junk that holds no 19 are all recovered
+    if all(isinstance(c, tuple) or 19 not in c for c in chunks):
+        assert got == sent

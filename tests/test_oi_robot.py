@@ -1,0 +1,146 @@
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from swerve.hw.oi_robot import Robot, wrap16
+from swerve.hw.oi_serial import LinkError
+from swerve.sim.oi_robot_sim import RobotSim
+
+
+def wait_until(cond, timeout=2.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+@pytest.fixture(params=["create2", "roomba500", "create"])
+def robot(request):
+    sim = RobotSim(request.param).start()
+    r = Robot(sim.port, request.param, watchdog_s=0.5)
+    yield sim, r
+    r.close()
+    sim.stop()
+
+
+def test_wrap16():
+    assert wrap16(5 - 65533) == 8
+    assert wrap16(65533 - 5) == -8
+    assert wrap16(100 - 50) == 50
+
+
+def test_modes_drive_stream_odometry(robot):
+    sim, r = robot
+    with pytest.raises(LinkError):  # powered up in Off: the OI answers nothing but Start
+        r.mode()
+    r.start()
+    assert r.mode() == "passive"
+    r.drive(200, 500)  # in Passive: parsed and not applied
+    time.sleep(0.05)
+    assert sim.counters["rejected_passive"] == 1
+    r.set_mode("safe")
+    r.stream()
+    assert wait_until(lambda: r.stream_stats.frames > 3)
+    t_end = time.monotonic() + 1.0
+    while time.monotonic() < t_end:
+        r.drive(200, 500)
+        time.sleep(0.1)
+    r.stop_motion()
+    time.sleep(0.1)
+    x, y, th = sim.pose()
+    assert math.hypot(x, y) > 150  # it moved about 200 mm
+    if sim.model.value == "create":
+        # Create 1 has no encoders: 1 mm / 1 degree per 15 ms report loses slow turns (OI §12),
+        # so only the distance is trustworthy
+        assert wait_until(lambda: abs(math.hypot(r.odometry().x_mm, r.odometry().y_mm)
+                                      - math.hypot(x, y)) < 15, 1.0)
+        return
+    assert wait_until(lambda: abs(r.odometry().x_mm - sim.pose()[0]) < 3, 1.0)
+    od = r.odometry()
+    assert abs(od.x_mm - x) < 3 and abs(od.y_mm - y) < 3
+    assert abs(od.theta - th) < 0.01
+
+
+def test_resync_after_corruption_and_firmware_text(robot):
+    sim, r = robot
+    r.start()
+    r.stream()
+    assert wait_until(lambda: r.stream_stats.frames > 3)
+    sim.corrupt_bytes(5)
+    sim.emit_text("battery-current-zero 1234\r\n")
+    before = r.stream_stats.frames
+    assert wait_until(lambda: r.stream_stats.frames > before + 5)
+    assert r.stream_stats.bytes_dropped > 0
+
+
+def test_watchdog_stops_the_robot(robot):
+    sim, r = robot
+    r.start()
+    r.set_mode("safe")
+    r.drive_direct(100, 100)
+    assert wait_until(lambda: sim.state.v_left == 100)
+    assert wait_until(lambda: sim.state.v_left == 0 and sim.state.v_right == 0, 1.5)
+    assert r.watchdog_stops == 1
+
+
+def test_safe_mode_drops_to_passive_on_cliff(robot):
+    sim, r = robot
+    r.start()
+    r.set_mode("safe")
+    r.stream()
+    r.drive(100, 32767)
+    assert wait_until(lambda: sim.state.v_left == 100)
+    sim.set_cliff(1, True)
+    assert wait_until(lambda: r.latest().get(35) == 1 and r.latest().get(10) == 1)
+    assert sim.state.v_left == 0 and r.mode() == "passive"
+
+
+def test_reconnect_after_port_closes_and_reopens():
+    sim = RobotSim("create2").start()
+    r = Robot(sim.port, "create2")
+    try:
+        r.start()
+        r.set_mode("safe")
+        r.stream()
+        assert wait_until(lambda: r.stream_stats.frames > 3)
+        sim.reopen_port(down_s=0.3)
+        assert wait_until(lambda: r.link.reconnects >= 1, 5.0)
+        before = r.stream_stats.frames
+        assert wait_until(lambda: r.stream_stats.frames > before + 5, 3.0)
+    finally:
+        r.close()
+        sim.stop()
+
+
+def test_close_leaves_robot_stopped_in_passive():
+    sim = RobotSim("create2").start()
+    r = Robot(sim.port, "create2", watchdog_s=5.0)
+    r.start()
+    r.set_mode("full")
+    r.drive_direct(200, 200)
+    assert wait_until(lambda: sim.state.v_left == 200)
+    r.close()
+    assert wait_until(lambda: sim.state.mode == 1 and sim.state.v_left == 0)
+    sim.stop()
+
+
+def test_robot_sim_cli_prints_port_and_stops_on_sigterm():
+    p = subprocess.Popen([sys.executable, "-m", "swerve.services.cli", "robot-sim", "--model",
+                          "roomba500", "--print-port"], stdout=subprocess.PIPE, text=True)
+    try:
+        port = p.stdout.readline().strip()
+        assert os.path.exists(port)
+        r = Robot(port, "roomba500")
+        r.start()
+        assert r.mode() == "passive"
+        r.close()
+    finally:
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(timeout=5) == 0
