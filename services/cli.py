@@ -66,6 +66,17 @@ def _build() -> argparse.ArgumentParser:
         s.add_argument("--n-d", type=_positive(int), default=36)
         s.add_argument("--repeat", type=_positive(int), default=1)
         s.add_argument("--out", type=Path, required=True)
+    run = sub.add_parser("run", help="play the Sec. 6.5.1 game, every service its own process")
+    run.add_argument("--x0", type=float, nargs=2, default=(2.0, 0.0), metavar=("X1", "X2"))
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--grid", type=_positive(int), default=51)
+    run.add_argument("--case", choices=("i", "ii", "iii"), default="iii")
+    run.add_argument("--headless", action="store_true")
+    run.add_argument("--out", type=Path)
+    run.add_argument("--time-limit", type=_positive(float), default=60.0)
+    svc = sub.add_parser("service", help="run one service process")
+    svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader"))
+    svc.add_argument("--config", type=Path, required=True)
     rs = sub.add_parser("robot-sim", help="a simulated iRobot on a pseudo-terminal")
     rs.add_argument("--model", choices=("create", "roomba500", "create2"), default="create2")
     rs.add_argument("--print-port", action="store_true", help="print the device path first")
@@ -158,6 +169,22 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"wrote {args.out} ({summary['nodes_touched']} nodes touched, "
                       f"{summary['median_s']:.3f} s)")
+        elif args.cmd == "run":
+            from .launcher import run_game
+            if args.time_limit > 3600:
+                raise UsageError("--time-limit is at most 3600 s")
+            code, run_dir = run_game(tuple(args.x0), args.seed, args.grid, args.case,
+                                     args.headless, str(args.out) if args.out else None,
+                                     args.time_limit)
+            rep = json.loads((run_dir / "report.json").read_text())
+            print(f"captured={rep['captured']} capture_time_s={rep['capture_time_s']} "
+                  f"report={run_dir / 'report.json'}")
+            return code
+        elif args.cmd == "service":
+            from .service import run_service
+            if not args.config.exists():
+                raise UsageError(f"no such config: {args.config}")
+            return run_service(args.name, str(args.config))
         elif args.cmd == "robot-sim":
             return _robot_sim(args)
         elif args.cmd == "plot":

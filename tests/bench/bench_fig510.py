@@ -57,13 +57,21 @@ def main() -> int:
         print(f"r={r:.2f} update ms: " + " ".join(f"{x*1e3:7.2f}" for x in upd[a]) +
               " | HJI ms: " + " ".join(f"{x*1e3:7.1f}" for x in hji[a]), flush=True)
     ratio = float(np.mean(upd / hji))
-    print(f"mean(update / full-HJI FMSL) over the map = {ratio:.4f}  "
-          f"(update takes {100 * (1 - ratio):.1f} % less time; the dissertation: 11.6 %)")
+    ratio_of_means = float(upd.mean() / hji.mean())
+    cap = np.array([[Game(vp, g * vp, float(r), l).gamma < 1 and
+                     __import__("swerve.common.game", fromlist=["x"]).isaacs_capture_condition(
+                         Game(vp, g * vp, float(r), l)) for g in gammas] for r in radii])
+    ratio_cap = float(upd[cap].mean() / hji[cap].mean())
+    print(f"mean over cells of update/HJI = {ratio:.3f} (dominated by escape cells where the "
+          f"HJI stops at once); mean(update)/mean(HJI) = {ratio_of_means:.3f}; "
+          f"where Eq. 5.9 holds: {ratio_cap:.4f} (update takes {100 * (1 - ratio_cap):.1f} % "
+          f"less time there; the dissertation: 11.6 % over its whole map)")
     print(f"first-call (JIT compile or cache load) time: {compile_s:.2f} s")
     OUT.mkdir(exist_ok=True)
     (OUT / f"fig510_{n}.json").write_text(json.dumps({
         "grid": n, "gammas": gammas.tolist(), "radii": radii.tolist(), "update_s": upd.tolist(),
-        "hji_s": hji.tolist(), "mean_ratio": ratio, "compile_s": compile_s}, indent=2))
+        "hji_s": hji.tolist(), "mean_ratio": ratio, "ratio_of_means": ratio_of_means,
+        "ratio_capture_region": ratio_cap, "compile_s": compile_s}, indent=2))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), dpi=110)
     gg = np.linspace(0, 0.999, 200)
     for ax, data, title in ((axes[0], upd, "partition update (s)"), (axes[1], hji, "full HJI FMSL (s)")):

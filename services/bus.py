@@ -1,0 +1,138 @@
+"""A thin typed layer over Zenoh: sessions from config, `swerve/<game>/<topic>` keys, per-topic
+QoS, liveliness, and counted-and-logged rejection of anything that does not decode."""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+import zenoh
+
+from ..common import messages as M
+from ..common.errors import MessageError
+
+log = logging.getLogger("swerve.bus")
+
+# topic -> (message type, congestion control, priority, express)
+TOPICS = {
+    "truth": (M.PlantTruth, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
+    "measurement": (M.EvaderMeasurement, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
+    "estimate": (M.SpeedEstimate, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
+    "u": (M.PursuerControl, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
+    "d": (M.EvaderControl, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
+    # latest value wins: the receiver keeps only the newest; BLOCK so a big one is not dropped
+    "partition": (M.PartitionMsg, zenoh.CongestionControl.BLOCK, zenoh.Priority.DATA_HIGH, False),
+    "event": (M.GameEvent, zenoh.CongestionControl.BLOCK, zenoh.Priority.INTERACTIVE_HIGH, True),
+}
+
+
+def session_config(mode: str = "peer", listen: list[str] | None = None,
+                   connect: list[str] | None = None, multicast: bool = False,
+                   lease_ms: int = 1000) -> zenoh.Config:
+    cfg = {
+        "mode": mode,
+        "listen": {"endpoints": listen or []},
+        "connect": {"endpoints": connect or []},
+        "scouting": {"multicast": {"enabled": multicast}, "gossip": {"enabled": True}},
+        "transport": {"shared_memory": {"enabled": False}},
+    }
+    c = zenoh.Config.from_json5(json.dumps(cfg))
+    c.insert_json5("transport/link/tx/lease", str(lease_ms))
+    return c
+
+
+@dataclass
+class TopicStats:
+    sent: int = 0
+    received: int = 0
+    dropped: int = 0  # sequence gaps seen by the receiver
+    rejected: int = 0
+    latency_ms: list = field(default_factory=list)
+
+
+class Bus:
+    def __init__(self, name: str, game: str, config: dict) -> None:
+        self.name, self.game = name, game
+        self.session = zenoh.open(session_config(**config))
+        self.stats: dict[str, TopicStats] = {t: TopicStats() for t in TOPICS}
+        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._seq: dict[str, int] = {}
+        self._last_seq: dict[tuple[str, str], int] = {}
+        self._subs = []
+        self._lock = threading.Lock()
+        self._token = self.session.liveliness().declare_token(self.key(f"alive/{name}"))
+
+    def key(self, topic: str) -> str:
+        return f"swerve/{self.game}/{topic}"
+
+    def publish(self, topic: str, build) -> object:
+        """build(header) -> message; stamps it, encodes it and puts it on the topic."""
+        typ, cc, prio, express = TOPICS[topic]
+        pub = self._pubs.get(topic)
+        if pub is None:
+            pub = self.session.declare_publisher(self.key(topic), congestion_control=cc,
+                                                 priority=prio, express=express)
+            self._pubs[topic] = pub
+        seq = self._seq.get(topic, 0) + 1
+        self._seq[topic] = seq
+        msg = build(M.stamp(self.name, seq))
+        pub.put(M.encode(msg))
+        self.stats[topic].sent += 1
+        return msg
+
+    def subscribe(self, topic: str, on_msg) -> None:
+        """on_msg(msg) runs on Zenoh's callback thread; keep it short."""
+        typ = TOPICS[topic][0]
+        st = self.stats[topic]
+
+        def cb(sample: zenoh.Sample) -> None:
+            now = time.monotonic()
+            try:
+                msg = M.decode(sample.payload.to_bytes(), typ)
+            except MessageError as exc:
+                with self._lock:
+                    st.rejected += 1
+                log.warning("%s: rejected a message on %s: %s", self.name, topic, exc)
+                return
+            with self._lock:
+                st.received += 1
+                k = (topic, msg.hdr.sender)
+                last = self._last_seq.get(k)
+                if last is not None and msg.hdr.seq > last + 1:
+                    st.dropped += msg.hdr.seq - last - 1
+                self._last_seq[k] = max(msg.hdr.seq, last or 0)
+                if len(st.latency_ms) < 100000:
+                    st.latency_ms.append((now - msg.hdr.t_mono) * 1e3)
+            try:
+                on_msg(msg)
+            except Exception:  # a handler bug must not kill the subscriber thread
+                log.exception("%s: handler for %s failed", self.name, topic)
+
+        self._subs.append(self.session.declare_subscriber(self.key(topic), cb))
+
+    def watch_alive(self, on_change) -> None:
+        """on_change(service, alive: bool) for every service of the game."""
+        def cb(sample: zenoh.Sample) -> None:
+            svc = str(sample.key_expr).rsplit("/", 1)[-1]
+            on_change(svc, sample.kind == zenoh.SampleKind.PUT)
+        self._subs.append(self.session.liveliness().declare_subscriber(
+            self.key("alive/*"), cb, history=True))
+
+    def alive(self, timeout: float = 1.0) -> list[str]:
+        replies = self.session.liveliness().get(self.key("alive/*"), timeout=timeout)
+        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok)
+
+    def stats_dict(self) -> dict:
+        return {t: {"sent": s.sent, "received": s.received, "dropped": s.dropped,
+                    "rejected": s.rejected} for t, s in self.stats.items()
+                if s.sent or s.received or s.rejected}
+
+    def close(self) -> None:
+        try:
+            self._token.undeclare()
+            self.session.close()
+        except Exception:
+            pass

@@ -1,0 +1,78 @@
+"""The control update (Sec. 6.3.4, 6.4): recomputes the partition for the newest speed estimate
+(criterion 3) and publishes it. Runs as fast as possible with a pause between updates (the
+dissertation: 0.1 s) or on every new estimate; on a failed computation it keeps serving the last
+good partition."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+from ..common import messages as M
+from ..common.errors import SwerveError
+from ..common.game import Game
+from ..common.grid import Controls, Grid
+from ..common.partition import update_partition
+from .bus import Bus
+from .runtime import summary, write_stats
+
+log = logging.getLogger("swerve.control_update")
+
+
+def run(cfg: dict, stop: threading.Event) -> int:
+    p = cfg["params"]
+    game = Game(p["vp"], p["ve"], p["r"], p["l"])
+    grid = Grid(int(p.get("grid", 51)), float(p.get("bound", 10.0)))
+    controls = Controls()
+    pause = float(p.get("update_pause", 0.1))
+    update_partition(game, 1.0, grid, controls)  # warm-up (JIT compile or cache load)
+    latest: dict = {"est": None}
+    fresh = threading.Event()
+    bus = Bus("control-update", cfg["game"], cfg["bus"])
+    version = int(time.time() * 1000) % 1_000_000_000  # a restarted service keeps counting up
+
+    def on_est(m: M.SpeedEstimate) -> None:
+        latest["est"] = m
+        fresh.set()
+
+    def on_event(m: M.GameEvent) -> None:
+        if m.kind == "end":
+            stop.set()
+            fresh.set()
+    bus.subscribe("estimate", on_est)
+    bus.subscribe("event", on_event)
+    times_ms: list[float] = []
+    failures = 0
+    try:
+        while not stop.is_set():
+            if not fresh.wait(0.5):
+                continue
+            fresh.clear()
+            est = latest["est"]
+            if est is None or stop.is_set():
+                continue
+            t0 = time.perf_counter()
+            try:
+                up = update_partition(game, max(0.0, min(est.ve_hat, 0.99 * game.vp)), grid, controls)
+            except SwerveError as exc:
+                failures += 1
+                log.error("update for ve_hat=%.3f failed (%s); serving the last partition",
+                          est.ve_hat, exc)
+                continue
+            ms = (time.perf_counter() - t0) * 1e3
+            times_ms.append(ms)
+            version += 1
+            part = up.partition
+            bus.publish("partition", lambda h: M.PartitionMsg(
+                h, version, grid.n, grid.bound, M.pack_labels(part.labels), part.laws,
+                part.lookahead, est.ve_hat, ms, est.hdr.seq, est.meas_t_mono))
+            if pause > 0 and stop.wait(pause):
+                break
+        write_stats(cfg["out"], "control-update", {
+            "update_ms": summary(times_ms), "failures": failures, "messages": bus.stats_dict(),
+            "latency_ms": {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms},
+        })
+        return 0
+    finally:
+        bus.close()

@@ -1,0 +1,85 @@
+"""The plant (Sec. 6.3.1, 6.4 "Set Pace"): integrates the reduced game at dT paced to wall-clock
+deadlines, holds the latest u and d (zero-order hold), publishes the truth and noisy evader
+measurements, detects capture and ends the game. Counts stale inputs, misses and jitter."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from ..common import messages as M
+from ..common.game import Game
+from ..sim.game_sim import rk4_hold
+from .bus import Bus
+from .runtime import Pacer, summary, write_stats
+
+
+def run(cfg: dict, stop: threading.Event) -> int:
+    p = cfg["params"]
+    game = Game(p["vp"], p["ve"], p["r"], p["l"])
+    dT = float(p.get("dT", 0.1))
+    zeta_std = float(np.sqrt(p.get("zeta", 0.3)))  # zeta is the variance (Sec. 6.4)
+    rng = np.random.default_rng(p.get("seed", 0))
+    x = np.array(p.get("x0", [2.0, 0.0]), dtype=float)
+    time_limit = float(p.get("time_limit", 60.0))
+    latest = {"u": None, "d": None}
+    started = threading.Event()
+    lock = threading.Lock()
+    bus = Bus("plant", cfg["game"], cfg["bus"])
+    bus.subscribe("u", lambda m: _store(lock, latest, "u", m))
+    bus.subscribe("d", lambda m: _store(lock, latest, "d", m))
+
+    def on_event(m: M.GameEvent) -> None:
+        if m.kind == "start":
+            started.set()
+        elif m.kind == "end" and m.hdr.sender != "plant":
+            stop.set()
+    bus.subscribe("event", on_event)
+    stale = {"u": 0, "d": 0}
+    captured, t = False, 0.0
+    try:
+        while not started.wait(0.05):
+            if stop.is_set():
+                return 0
+        pacer = Pacer(dT)
+        steps = int(round(time_limit / dT))
+        for k in range(steps):
+            with lock:
+                um, dm = latest["u"], latest["d"]
+            now = time.monotonic()
+            u = um.u if um else 0.0
+            d = dm.d if dm else 0.0
+            for name, m in (("u", um), ("d", dm)):
+                if m is None or now - m.hdr.t_mono > 2 * dT:
+                    stale[name] += 1
+            bus.publish("truth", lambda h: M.PlantTruth(h, t, float(x[0]), float(x[1]), u, d))
+            z = x + rng.normal(0.0, zeta_std, 2)
+            bus.publish("measurement", lambda h: M.EvaderMeasurement(h, t, float(z[0]), float(z[1])))
+            if float(np.hypot(*x)) <= game.l:
+                captured = True
+                break
+            if not pacer.wait(stop):
+                break
+            x = rk4_hold(game, x, u, d, dT, int(p.get("substeps", 4)))
+            t = (k + 1) * dT
+        detail = {"captured": captured, "t": t, "x": [float(x[0]), float(x[1])]}
+        if captured:
+            bus.publish("event", lambda h: M.GameEvent(h, "capture", detail))
+        bus.publish("event", lambda h: M.GameEvent(h, "end", detail))
+        write_stats(cfg["out"], "plant", {
+            "captured": captured, "capture_time_s": t if captured else None,
+            "tick_jitter_ms": summary(pacer.jitter_ms), "deadline_misses": pacer.misses,
+            "stale_inputs": stale, "messages": bus.stats_dict(),
+            "latency_ms": {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms},
+        })
+        time.sleep(0.2)  # let the end event leave before the session closes
+        return 0
+    finally:
+        bus.close()
+
+
+def _store(lock, latest, key, msg) -> None:
+    with lock:
+        latest[key] = msg

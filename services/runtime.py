@@ -1,0 +1,91 @@
+"""What every service process shares: config loading, a wall-clock pacer, latency summaries,
+a stop flag wired to SIGINT/SIGTERM, and the stats file it leaves behind."""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..common.errors import SwerveError
+
+
+class ConfigError(SwerveError, ValueError):
+    pass
+
+
+def load_config(path: str | Path) -> dict:
+    try:
+        cfg = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read config {path}: {exc}") from None
+    for key in ("game", "bus", "params", "out"):
+        if key not in cfg:
+            raise ConfigError(f"config {path} lacks {key!r}")
+    return cfg
+
+
+def stop_flag() -> threading.Event:
+    ev = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: ev.set())
+    return ev
+
+
+class Pacer:
+    """Ticks at absolute deadlines t0 + k dT (no drift); counts misses, records jitter."""
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.t0 = time.monotonic()
+        self.k = 0
+        self.misses = 0
+        self.jitter_ms: list[float] = []
+
+    def wait(self, stop: threading.Event) -> bool:
+        self.k += 1
+        deadline = self.t0 + self.k * self.period
+        now = time.monotonic()
+        if now > deadline + self.period:
+            behind = int((now - deadline) / self.period)
+            self.misses += behind
+            self.k += behind
+            deadline = self.t0 + self.k * self.period
+        while True:
+            now = time.monotonic()
+            if now >= deadline:
+                break
+            if stop.wait(min(deadline - now, 0.002) if deadline - now > 0.002 else 0):
+                return False
+            if deadline - time.monotonic() <= 0.002:
+                while time.monotonic() < deadline:  # last 2 ms: spin for precision
+                    pass
+                break
+        self.jitter_ms.append((time.monotonic() - deadline) * 1e3)
+        return not stop.is_set()
+
+
+def summary(values: list[float]) -> dict:
+    if not values:
+        return {"p50": None, "p99": None, "max": None, "n": 0}
+    a = np.asarray(values, dtype=float)
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max()), "n": int(a.size)}
+
+
+def write_stats(out: str | Path, name: str, stats: dict) -> None:
+    p = Path(out) / f"{name}.json"
+    tmp = p.with_suffix(".tmp")
+    tmp.write_text(json.dumps(stats, indent=1, default=float))
+    tmp.replace(p)
+
+
+def setup_logging(out: str | Path, name: str) -> logging.Logger:
+    logging.basicConfig(filename=str(Path(out) / f"{name}.log"), level=logging.INFO,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    return logging.getLogger(f"swerve.{name}")
