@@ -1,4 +1,4 @@
-# make run   : set up .venv if missing, then compute V* and the partition and draw them (Ch. 6)
+# make run   : set up .venv if missing, then play the Sec. 6.5.1 game, every service its own process
 # make test  : set up .venv if missing, then run the test suite
 # make bench : benchmarks (tests/bench), results under tests/bench/out/
 PY ?= python3
@@ -15,12 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	mkdir -p runs/latest
-	$(BIN)/swerve solve hji --grid 101 --out runs/latest/V.npz
-	$(BIN)/swerve plot runs/latest/V.npz --out runs/latest/V.png
-	$(BIN)/swerve solve partition --grid 101 --ve-hat 1.0 --out runs/latest/P.npz
-	$(BIN)/swerve plot runs/latest/P.npz --out runs/latest/P.png
-	@echo "pictures in runs/latest/"
+	$(BIN)/swerve run
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

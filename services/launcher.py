@@ -169,6 +169,8 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
     router = zenoh.open(session_config(mode="router", listen=[f"tcp/127.0.0.1:{port}"]))
     game_id = f"g{os.getpid()}"
     bus_cfg = {"mode": "client", "connect": [f"tcp/127.0.0.1:{port}"]}
+    # where the game can be joined from outside (monitoring, fault-injection tests)
+    (run_dir / "bus.json").write_text(json.dumps({"game": game_id, "bus": bus_cfg}))
     procs = []
     for name in SERVICES:
         cfg_path = run_dir / f"{name}.config.json"
@@ -221,6 +223,8 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
     finally:
         sup.stop_all()
         if bus is not None:
+            from .runtime import write_stats
+            write_stats(run_dir, "launcher", {"messages": bus.stats_dict()})
             bus.close()
         router.close()
         for s, h in old.items():
@@ -257,7 +261,7 @@ def _load(run_dir: Path, name: str) -> dict:
 
 
 def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor) -> dict:
-    st = {n: _load(run_dir, n) for n in SERVICES}
+    st = {n: _load(run_dir, n) for n in (*SERVICES, "launcher")}
     plant = st["plant"]
     topics: dict[str, dict] = {}
     latency: dict[str, dict] = {}
@@ -294,8 +298,8 @@ def absolute_trajectory(params: dict, truth: list) -> tuple[np.ndarray, np.ndarr
     for k, (t, x1, x2, u, d) in enumerate(truth):
         P.append((pose.y1, pose.y2))
         E.append(tuple(from_reduced(np.array([x1, x2]), pose)))
-        if k + 1 < len(truth):
-            pose = pursuer_step(game, pose, truth[k + 1][3], truth[k + 1][0] - t)
+        if k + 1 < len(truth):  # u of sample k is the one held from t_k to t_{k+1}
+            pose = pursuer_step(game, pose, u, truth[k + 1][0] - t)
     return np.array(P), np.array(E)
 
 

@@ -20,6 +20,16 @@ from .runtime import summary, write_stats
 
 
 def make_filter(dT: float, q_gamma: float = 10.0, r_lambda: float = 40.0) -> KalmanFilter:
+    """Eq. 6.11-6.19 with filterpy: state (x1, x2, evader velocity), H = [I 0] (6.16),
+    Q = gamma diag(0, 0, 1, 1) (6.14), R = lambda I (6.17).
+
+    The printed transition (6.12) is a constant-velocity model of the *relative* position. In the
+    pursuer's rotating frame that velocity is f_P(x, u) + f_E, which swings with omega |x| when the
+    pursuer turns far from the evader; measured here, the printed model's v_hat (Eq. 6.21) then
+    diverged to 30-60 within 20 s. Since Eq. 6.21 already assumes f_P known, `predict_with`
+    puts it into the prediction: the velocity states are the evader's own velocity f_E (which the
+    frame rotates at -omega), and v_hat = |velocity states| is exactly Eq. 6.21.
+    """
     kf = KalmanFilter(dim_x=4, dim_z=2)
     kf.F = np.array([[1, 0, dT, 0], [0, 1, 0, dT], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)  # 6.12
     kf.H = np.array([[1, 0, 0, 0], [0, 1, 0, 0]], dtype=float)  # 6.16
@@ -29,15 +39,32 @@ def make_filter(dT: float, q_gamma: float = 10.0, r_lambda: float = 40.0) -> Kal
     return kf
 
 
-def speed_estimate(kf: KalmanFilter, game: Game, u: float) -> tuple[float, float]:
-    """Eq. 6.21: |x_hat_dot - f_P(x_hat, u)|, and its variance to first order."""
-    x1, x2, v1, v2 = kf.x.reshape(-1)
+def predict_with(kf: KalmanFilter, game: Game, u: float, dT: float) -> None:
+    """One prediction step of the relative dynamics with the pursuer's known motion (exact for a
+    held u: rotation about the turn centre), the evader velocity rotating with the frame."""
     w = game.vp * u / game.r
-    e = np.array([v1 - (-w * x2), v2 - (w * x1 - game.vp)])
-    s = float(np.hypot(*e))
-    n = e / s if s > 1e-9 else np.array([1.0, 0.0])
-    var = float(n @ kf.P[2:, 2:] @ n)
-    return s, var
+    c, s = np.cos(w * dT), np.sin(w * dT)
+    rot = np.array([[c, -s], [s, c]])
+    F = np.eye(4)
+    if abs(w) > 1e-9:
+        F[:2, :2] = rot
+        off = (np.eye(2) - rot) @ np.array([game.r / u, 0.0])
+        # evader displacement over the hold, approximated at the hold's midpoint orientation
+        F[:2, 2:] = dT * np.array([[np.cos(w * dT / 2), -np.sin(w * dT / 2)],
+                                   [np.sin(w * dT / 2), np.cos(w * dT / 2)]])
+        F[2:, 2:] = rot
+    else:
+        off = np.array([0.0, -game.vp * dT])
+        F[:2, 2:] = dT * np.eye(2)
+    kf.predict(u=np.array([[1.0]]), B=np.array([[off[0]], [off[1]], [0.0], [0.0]]), F=F)
+
+
+def speed_estimate(kf: KalmanFilter) -> tuple[float, float]:
+    """Eq. 6.21: v_hat = |f_E estimate|, and its variance to first order."""
+    v = kf.x.reshape(-1)[2:]
+    s = float(np.hypot(*v))
+    n = v / s if s > 1e-9 else np.array([1.0, 0.0])
+    return s, float(n @ kf.P[2:, 2:] @ n)
 
 
 def run(cfg: dict, stop: threading.Event) -> int:
@@ -78,12 +105,12 @@ def run(cfg: dict, stop: threading.Event) -> int:
     def on_meas(m: M.EvaderMeasurement) -> None:
         with lock:
             if not state["started"]:
-                kf.x = np.array([[m.z1], [m.z2], [0.0], [-game.vp]])
+                kf.x = np.array([[m.z1], [m.z2], [0.0], [0.0]])
                 state["started"] = True
             else:
-                kf.predict()
+                predict_with(kf, game, state["u"], dT)
                 kf.update(np.array([m.z1, m.z2]))
-            ve_hat, var = speed_estimate(kf, game, state["u"])
+            ve_hat, var = speed_estimate(kf)
             xh = kf.x.reshape(-1)[:2].copy()
             truth = state["truth"]
             part = state["partition"]

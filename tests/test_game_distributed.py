@@ -1,0 +1,95 @@
+"""The game as real processes over real Zenoh sessions on loopback (timing-latency tests).
+
+Bounds are of the right order of magnitude for a noisy 2-core CI machine; exact figures belong
+to tests/bench."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+REQUIRED = {"captured", "capture_time_s", "update_ms", "latency_ms",
+            "e2e_estimate_to_partition_ms", "tick_jitter_ms", "deadline_misses", "messages",
+            "params"}
+
+
+def swerve_run(out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "swerve.services.cli", "run", "--headless",
+                             "--out", str(out), "--time-limit", "90", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(path: Path, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.exists():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_game_keeps_pace_and_ends_in_capture(tmp_path):
+    p = swerve_run(tmp_path / "run")
+    out, err = p.communicate(timeout=400)
+    assert p.returncode == 0, err[-2000:]
+    rep = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert REQUIRED <= set(rep)
+    assert rep["captured"] is True and 0 < rep["capture_time_s"] < 90
+    # the plant kept wall-clock pace: a 10 Hz tick lands within a few ms of its deadline
+    assert rep["tick_jitter_ms"]["p99"] < 20.0
+    assert rep["deadline_misses"] <= 3
+    # every control message was stamped and arrived in well under one control period
+    for topic in ("u@plant", "d@plant", "measurement@pursuer", "truth@evader"):
+        lat = rep["latency_ms"][topic]
+        assert lat["n"] > 10 and lat["p50"] < 20.0, (topic, lat)
+    assert rep["update_ms"]["n"] > 5
+    assert rep["e2e_estimate_to_partition_ms"]["n"] > 5
+    for topic in ("truth", "measurement", "u", "d", "estimate", "partition"):
+        assert rep["messages"][topic]["rejected"] == 0
+    assert (tmp_path / "run" / "trajectory.png").stat().st_size > 10_000
+    assert (tmp_path / "run" / "partitions.png").stat().st_size > 10_000
+
+
+def test_killed_update_and_foreign_messages_do_not_stop_the_game(tmp_path):
+    import zenoh
+
+    from swerve.services.bus import session_config
+
+    run = tmp_path / "run"
+    p = swerve_run(run)
+    try:
+        assert wait_for(run / "pids.json", 120) and wait_for(run / "bus.json", 5)
+        # wait until the game is running (the plant has published truth)
+        bus = json.loads((run / "bus.json").read_text())
+        s = zenoh.open(session_config(**bus["bus"]))
+        seen = threading.Event()
+        sub = s.declare_subscriber(f"swerve/{bus['game']}/truth", lambda _: seen.set())
+        assert seen.wait(300), "the game did not start"
+        time.sleep(3.0)
+        pid = json.loads((run / "pids.json").read_text())["control-update"]
+        os.kill(pid, signal.SIGKILL)
+        for topic in ("truth", "measurement", "estimate", "u", "d", "partition", "event"):
+            s.put(f"swerve/{bus['game']}/{topic}", b"\x93not a swerve message")
+        s.put(f"swerve/{bus['game']}/u", b"\x97\x01\xa4Nope\xa1x\x01\xcb" + b"\x00" * 8)
+        sub.undeclare()
+        s.close()
+        out, err = p.communicate(timeout=400)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err[-2000:]
+    rep = json.loads((run / "report.json").read_text())
+    assert rep["restarts"]["control-update"] >= 1
+    assert rep["captured"] is True
+    rejected = {t: m["rejected"] for t, m in rep["messages"].items()}
+    for topic in ("truth", "measurement", "estimate", "u", "d", "partition", "event"):
+        assert rejected.get(topic, 0) >= 1, rejected
+    # the restarted control-update published again
+    cu = json.loads((run / "control-update.json").read_text())
+    assert cu["update_ms"]["n"] > 0
