@@ -74,6 +74,10 @@ def _build() -> argparse.ArgumentParser:
     run.add_argument("--headless", action="store_true")
     run.add_argument("--out", type=Path)
     run.add_argument("--time-limit", type=_positive(float), default=60.0)
+    la = sub.add_parser("launch", help="start one machine's services of a launch graph")
+    la.add_argument("graph", type=Path)
+    la.add_argument("--machine", required=True)
+    la.add_argument("--out", type=Path)
     svc = sub.add_parser("service", help="run one service process")
     svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader"))
     svc.add_argument("--config", type=Path, required=True)
@@ -180,6 +184,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"captured={rep['captured']} capture_time_s={rep['capture_time_s']} "
                   f"report={run_dir / 'report.json'}")
             return code
+        elif args.cmd == "launch":
+            from .launcher import run_launch
+            return run_launch(str(args.graph), args.machine,
+                              str(args.out) if args.out else None)
         elif args.cmd == "service":
             from .service import run_service
             if not args.config.exists():

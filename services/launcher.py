@@ -346,3 +346,124 @@ def draw(run_dir: Path, rec: Recorder, params: dict) -> None:
         fig.tight_layout()
         fig.savefig(run_dir / "partitions.png")
         plt.close(fig)
+
+
+# ---------------------------------------------------------------------- launch graphs
+
+
+@dataclass(frozen=True)
+class Graph:
+    game: str
+    start_on: str
+    params: dict
+    machines: dict  # name -> {"listen": [...], "connect": [...]}
+    nodes: list  # [{"name", "machine", "inputs", "outputs"}]
+
+    def nodes_on(self, machine: str) -> list[str]:
+        return [n["name"] for n in self.nodes if n["machine"] == machine]
+
+
+def load_graph(path: str | Path) -> Graph:
+    """Read and check a launch graph (deploy/*.toml)."""
+    try:
+        raw = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise LaunchError(f"cannot read launch graph {path}: {exc}") from None
+    try:
+        game = raw["game"]
+        machines = raw["machines"]
+        nodes = raw["nodes"]
+        g = Graph(str(game["id"]), str(game["start_on"]), dict(game.get("params", {})),
+                  {k: {"listen": list(v.get("listen", [])), "connect": list(v.get("connect", []))}
+                   for k, v in machines.items()}, list(nodes))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise LaunchError(f"launch graph {path}: missing or malformed {exc}") from None
+    if g.start_on not in g.machines:
+        raise LaunchError(f"launch graph {path}: start_on {g.start_on!r} is not a machine")
+    names = [n.get("name") for n in g.nodes]
+    for n in g.nodes:
+        if n.get("name") not in SERVICES:
+            raise LaunchError(f"launch graph {path}: unknown node {n.get('name')!r}")
+        if n.get("machine") not in g.machines:
+            raise LaunchError(f"launch graph {path}: node {n['name']} on unknown machine "
+                              f"{n.get('machine')!r}")
+    if sorted(names) != sorted(SERVICES):
+        raise LaunchError(f"launch graph {path}: needs each of {', '.join(SERVICES)} once")
+    Game(g.params.get("vp", 2.0), g.params.get("ve", 1.0), g.params.get("r", 1.0),
+         g.params.get("l", 0.75))
+    return g
+
+
+def run_launch(graph_path: str, machine: str, out: str | None = None,
+               ready_timeout: float = 300.0, once: bool = True) -> int:
+    """Start one machine's nodes behind a local Zenoh router, supervise them, print the peers
+    seen, start the game (on `start_on`) and stop cleanly on SIGINT/SIGTERM or at game end."""
+    from .bus import Bus, session_config
+    import zenoh
+
+    g = load_graph(graph_path)
+    if machine not in g.machines:
+        raise LaunchError(f"machine {machine!r} is not in {graph_path} "
+                          f"(machines: {', '.join(g.machines)})")
+    m = g.machines[machine]
+    if not m["listen"]:
+        raise LaunchError(f"machine {machine} has no listen endpoint")
+    run_dir = Path(out) if out else Path("runs") / f"{machine}-{time.strftime('%Y%m%d-%H%M%S')}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    router = zenoh.open(session_config(mode="router", listen=m["listen"], connect=m["connect"]))
+    local = [e.replace("0.0.0.0", "127.0.0.1") for e in m["listen"]]
+    bus_cfg = {"mode": "client", "connect": local[:1]}
+    p = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, **g.params}
+    procs = []
+    for name in g.nodes_on(machine):
+        cfg_path = run_dir / f"{name}.config.json"
+        cfg_path.write_text(json.dumps({"game": g.game, "bus": bus_cfg, "params": p,
+                                        "out": str(run_dir)}, indent=1))
+        procs.append(Proc(name, _service_cmd(name, cfg_path), run_dir / f"{name}.out"))
+    sup = Supervisor(procs)
+    stop = threading.Event()
+    ended = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    seen: set[str] = set()
+    bus = None
+    try:
+        sup.start_all()
+        bus = Bus(f"launch-{machine}", g.game, bus_cfg)
+
+        def on_alive(svc: str, alive: bool) -> None:
+            if svc.startswith("launch-"):
+                return
+            if alive and svc not in seen:
+                seen.add(svc)
+                print(f"{machine}: sees {svc}", flush=True)
+            elif not alive and svc in seen:
+                seen.discard(svc)
+                print(f"{machine}: lost {svc}", flush=True)
+        bus.watch_alive(on_alive)
+        bus.subscribe("event", lambda ev: ended.set() if ev.kind == "end" else None)
+        started = machine != g.start_on
+        deadline = time.monotonic() + ready_timeout
+        while not stop.is_set():
+            sup.poll(ended.is_set())
+            if sup.failed:
+                break
+            if not started:
+                if set(SERVICES) <= set(bus.alive(0.5)):
+                    bus.publish("event", lambda h: M.GameEvent(h, "start", {"params": p}))
+                    started = True
+                elif time.monotonic() > deadline:
+                    print(f"swerve: error: nodes not ready after {ready_timeout:.0f} s",
+                          file=sys.stderr)
+                    return EXIT_NOT_READY
+            if once and ended.is_set() and all(
+                    pr.popen is None or pr.popen.poll() is not None for pr in procs):
+                break
+            time.sleep(0.1)
+    finally:
+        sup.stop_all()
+        if bus is not None:
+            bus.close()
+        router.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return EXIT_SERVICE_FAILED if sup.failed else EXIT_OK
