@@ -103,8 +103,34 @@ class GameEvent:
     detail: dict
 
 
+@dataclass(frozen=True)
+class DriveCommand:
+    """A vehicle command for a robot: forward speed (m/s) and turn rate (rad/s, CCW positive)."""
+    hdr: Header
+    speed: float
+    turn_rate: float
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """What a robot driver publishes: odometry pose (m, rad), safety sensors, battery, OI mode."""
+    hdr: Header
+    x: float
+    y: float
+    theta: float
+    bumps: int
+    wheel_drops: int
+    cliffs: int
+    battery_mah: int
+    voltage_mv: int
+    mode: str
+    frames: int
+    bytes_dropped: int
+
+
 TYPES = {c.__name__: c for c in (PlantTruth, EvaderMeasurement, SpeedEstimate, PursuerControl,
-                                 EvaderControl, PartitionMsg, GameEvent)}
+                                 EvaderControl, PartitionMsg, GameEvent, DriveCommand,
+                                 RobotState)}
 EVENT_KINDS = ("start", "capture", "end", "fault", "stats")
 
 

@@ -79,8 +79,14 @@ def _build() -> argparse.ArgumentParser:
     la.add_argument("--machine", required=True)
     la.add_argument("--out", type=Path)
     svc = sub.add_parser("service", help="run one service process")
-    svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader"))
-    svc.add_argument("--config", type=Path, required=True)
+    svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader", "irobot"))
+    svc.add_argument("--config", type=Path, help="service config (JSON); irobot may do without")
+    svc.add_argument("--port", help="irobot: serial device path or pyserial URL")
+    svc.add_argument("--model", choices=("create", "roomba500", "create2"), help="irobot")
+    svc.add_argument("--connect", action="append", default=[], help="irobot: Zenoh endpoint")
+    svc.add_argument("--game", default="swerve", help="irobot: game id (key prefix)")
+    svc.add_argument("--robot", default="robot0", help="irobot: robot name")
+    svc.add_argument("--out", type=Path, default=Path("."), help="irobot: folder for stats/log")
     rs = sub.add_parser("robot-sim", help="a simulated iRobot on a pseudo-terminal")
     rs.add_argument("--model", choices=("create", "roomba500", "create2"), default="create2")
     rs.add_argument("--print-port", action="store_true", help="print the device path first")
@@ -190,6 +196,15 @@ def main(argv: list[str] | None = None) -> int:
                               str(args.out) if args.out else None)
         elif args.cmd == "service":
             from .service import run_service
+            if args.config is None:
+                if args.name != "irobot" or not (args.port and args.model):
+                    raise UsageError("--config is required (irobot: or --port and --model)")
+                args.out.mkdir(parents=True, exist_ok=True)
+                cfg = {"game": args.game, "out": str(args.out),
+                       "bus": {"mode": "peer", "connect": args.connect},
+                       "params": {"port": args.port, "model": args.model, "robot": args.robot}}
+                args.config = args.out / f"irobot-{args.robot}.config.json"
+                args.config.write_text(json.dumps(cfg))
             if not args.config.exists():
                 raise UsageError(f"no such config: {args.config}")
             return run_service(args.name, str(args.config))

@@ -10,7 +10,7 @@ from ..common.errors import SwerveError
 from .runtime import load_config, setup_logging, stop_flag
 
 SERVICES = {"plant": "plant", "pursuer": "pursuer", "control-update": "control_update",
-            "evader": "evader"}
+            "evader": "evader", "irobot": "irobot"}
 
 
 def run_service(name: str, config: str) -> int:
