@@ -25,6 +25,9 @@ bench: $(STAMP)
 	$(BIN)/python tests/bench/bench_update.py
 	$(BIN)/python tests/bench/bench_fig510.py 51
 	$(BIN)/python tests/bench/bench_lambda.py 51 101
+	$(BIN)/python tests/bench/bench_bus.py
+	$(BIN)/python tests/bench/bench_timing.py
+	$(BIN)/python tests/bench/bench_oi.py
 
 clean:
 	rm -rf $(VENV) runs tests/bench/out

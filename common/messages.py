@@ -151,11 +151,18 @@ def unpack_labels(data: bytes, n: int) -> np.ndarray:
     return out[: n * n].reshape(n, n).astype(np.int8)
 
 
+# per type: ((field name, kind), ...) without the header, computed once (decode is on every
+# subscriber's hot path)
+_SCHEMAS = {name: tuple((f.name, f.type if isinstance(f.type, str) else f.type.__name__)
+                        for f in fields(cls) if f.name != "hdr") for name, cls in TYPES.items()}
+
+
 def encode(msg) -> bytes:
     name = type(msg).__name__
-    if name not in TYPES:
+    schema = _SCHEMAS.get(name)
+    if schema is None:
         raise MessageError(f"not a message type: {name}")
-    body = {f.name: getattr(msg, f.name) for f in fields(msg) if f.name != "hdr"}
+    body = {f: getattr(msg, f) for f, _ in schema}
     if "laws" in body:
         body["laws"] = list(body["laws"])
     h = msg.hdr
@@ -221,15 +228,20 @@ def decode(data: bytes, expect: type | None = None):
                  _check_field(name, "t_wall", float, t_wall))
     if not isinstance(body, dict):
         raise MessageError(f"{name}: body is not a map")
-    want = [f for f in fields(cls) if f.name != "hdr"]
-    extra = set(body) - {f.name for f in want}
-    if extra:
-        raise MessageError(f"{name}: unknown fields {sorted(extra)}")
+    schema = _SCHEMAS[name]
+    if len(body) != len(schema):
+        extra = set(body) - {f for f, _ in schema}
+        if extra:
+            raise MessageError(f"{name}: unknown fields {sorted(extra)}")
     values = {}
-    for f in want:
-        if f.name not in body:
-            raise MessageError(f"{name}: missing field {f.name!r}")
-        values[f.name] = _check_field(name, f.name, f.type, body[f.name])
+    for f, kind in schema:
+        if f not in body:
+            raise MessageError(f"{name}: missing field {f!r}")
+        v = body[f]
+        if kind == "float" and type(v) is float and v - v == 0.0:  # finite float: fast path
+            values[f] = v
+        else:
+            values[f] = _check_field(name, f, kind, v)
     if cls is GameEvent and values["kind"] not in EVENT_KINDS:
         raise MessageError(f"GameEvent.kind {values['kind']!r} is not one of {EVENT_KINDS}")
     if cls is PartitionMsg:

@@ -85,9 +85,10 @@ class SimState:
 
 class RobotSim:
     def __init__(self, model: Model | str = Model.CREATE2, link: str | None = None,
-                 power_on_mode: int = 0) -> None:
+                 power_on_mode: int = 0, baud: int | None = None) -> None:
         self.model = Model(model)
         self.profile = PROFILES[self.model]
+        self.baud = baud or self.profile.baud  # the line rate whose 15 ms budget frames must fit
         self.state = SimState(mode=power_on_mode)
         self.faults = Faults()
         self.counters = {"unknown_opcode": 0, "rejected_passive": 0, "ignored_off": 0,
@@ -286,7 +287,7 @@ class RobotSim:
                 body += self._packet(pid)
             frame = bytearray([P.STREAM_HEADER, len(body)]) + body
             frame.append(P.checksum(bytes([len(body)]) + bytes(body)))
-            if len(frame) > int(_TICK * self.profile.baud / 10):
+            if len(frame) > int(_TICK * self.baud / 10):
                 self.counters["over_budget"] += 1
                 frame[-1] ^= 0xFF
             self._outbox += frame

@@ -93,10 +93,12 @@ def run_case(mode: str, kind: str, rate: float, seconds: float) -> dict:
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         send = lambda: tx.sendto(struct.pack("<d", time.monotonic()) + body[8:], ("127.0.0.1", port))
     elif mode == "zenoh":
+        from swerve.services.bus import TOPICS
+        _, cc, prio, express = TOPICS["estimate" if kind == "estimate" else "partition"]
         sess = zenoh.open(session_config(mode="peer", listen=[f"tcp/127.0.0.1:{port}"]))
-        pub = sess.declare_publisher("swerve/bench/estimate",
-                                     congestion_control=zenoh.CongestionControl.BLOCK,
-                                     priority=zenoh.Priority.REAL_TIME, express=True)
+        # the same QoS the bus gives this topic, so the ratio measures the bus layer alone
+        pub = sess.declare_publisher("swerve/bench/estimate", congestion_control=cc,
+                                     priority=prio, express=express)
         assert child.stdout.readline().strip() == "ready"
         time.sleep(1.0)
         send = lambda: pub.put(struct.pack("<d", time.monotonic()) + body[8:])
