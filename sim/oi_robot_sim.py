@@ -101,6 +101,7 @@ class RobotSim:
         self._running = threading.Event()
         self._outbox = bytearray()
         self._pending = bytearray()
+        self._baud_at: tuple[float, int] | None = None
         self._open_pty()
 
     # ------------------------------------------------------------------ port
@@ -261,6 +262,9 @@ class RobotSim:
     # ------------------------------------------------------------------ kinematics
     def _tick(self, dt: float) -> None:
         s = self.state
+        if self._baud_at and time.monotonic() >= self._baud_at[0]:
+            self.baud = self._baud_at[1]
+            self._baud_at = None
         b = self.profile.wheelbase_mm
         dl, dr = s.v_left * dt, s.v_right * dt
         dth = (dr - dl) / b
@@ -380,6 +384,11 @@ class RobotSim:
             s.v_left = s.v_right = 0.0
             if op == P.RESET:
                 self._outbox += b"Soft reset!\r\nbl-start\r\nr3_robot/tags/release-3.4.1:6952\r\n"
+        elif op == P.BAUD:
+            if data[0] < len(P.BAUD_CODES):
+                # the host waits 100 ms before using the new rate (OI §2); the line budget
+                # follows then
+                self._baud_at = (time.monotonic() + 0.1, P.BAUD_CODES[data[0]])
         elif op in (P.SAFE, P.CONTROL):
             s.mode = 2
         elif op == P.FULL:

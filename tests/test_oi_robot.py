@@ -144,3 +144,19 @@ def test_robot_sim_cli_prints_port_and_stops_on_sigterm():
     finally:
         p.send_signal(signal.SIGTERM)
         assert p.wait(timeout=5) == 0
+
+
+def test_baud_command_changes_the_line_budget():
+    from swerve.hw import oi_commands as C
+    sim = RobotSim("create2").start()
+    r = Robot(sim.port, "create2")
+    try:
+        r.start()
+        r.link.write(C.baud(57600))
+        assert wait_until(lambda: sim.baud == 57600, 1.0)
+        r.stream([100])  # an 84-byte frame fits the 86 bytes per 15 ms at 57600 baud
+        assert wait_until(lambda: r.stream_stats.frames > 3)
+        assert sim.counters["over_budget"] == 0 and r.stream_stats.bad_checksum == 0
+    finally:
+        r.close()
+        sim.stop()

@@ -63,6 +63,14 @@ def test_isaacs_condition_matches_finite_value(l, captures):
     assert bool(np.isfinite(V).all()) is captures
 
 
+@pytest.mark.parametrize("l, captures", [(0.62, True), (0.5, False)])
+def test_isaacs_condition_close_to_the_threshold(l, captures):
+    """Within about 10 % of l* = 0.556 the escape region needs grid 201 to show."""
+    game = Game(2.0, 1.8, 1.0, l)
+    V = solve_hji(game, Grid(201, 10.0)).V
+    assert bool(np.isfinite(V).all()) is captures
+
+
 def test_target_must_hold_a_node():
     with pytest.raises(InvalidParameter):
         solve_hji(Game(l=0.1), Grid(20, 10.0))
