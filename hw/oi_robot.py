@@ -42,7 +42,8 @@ def wrap16(delta: int) -> int:
 
 class Robot:
     def __init__(self, port: str, model: Model | str, baud: int | None = None,
-                 watchdog_s: float = 0.5, timeout: float = 0.05) -> None:
+                 watchdog_s: float = 0.5, timeout: float = 0.05,
+                 keep_awake_s: float | None = 60.0) -> None:
         self.model = Model(model)
         self.profile = PROFILES[self.model]
         self.link = SerialLink(port, baud or self.profile.baud, timeout=timeout)
@@ -59,7 +60,14 @@ class Robot:
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
         self._dog = threading.Thread(target=self._watchdog, name="oi-watchdog", daemon=True)
+        # Passive robots sleep after 5 min without traffic; a 1 s low pulse on BRC once a minute
+        # resets that timer without changing the baud rate (OI §2, §13). Only where the cable
+        # brings BRC out on RTS; elsewhere it is switched off with one log line.
+        self.keep_awake_s = keep_awake_s if self.model is not Model.CREATE1 else None
+        self.keep_awake_supported: bool | None = None
         self.watchdog_stops = 0
+        self.link_error: str | None = None  # set when the line died and could not be reopened
+        self._mode_requested = "passive"
         self._closed = False
         atexit.register(self.close)
 
@@ -76,6 +84,7 @@ class Robot:
         if cmd is None:
             raise OIError(f"mode must be passive, safe or full, got {mode!r}")
         self.link.write(cmd)
+        self._mode_requested = mode
         time.sleep(0.03)
         got = self.mode()
         if got != mode:
@@ -111,7 +120,18 @@ class Robot:
             self._moving = moving
 
     def _watchdog(self) -> None:
+        next_pulse = time.monotonic() + (self.keep_awake_s or 0.0)
         while not self._stop.wait(0.05):
+            if self.keep_awake_s and self._mode_requested == "passive" and \
+                    time.monotonic() >= next_pulse and self.keep_awake_supported is not False:
+                next_pulse = time.monotonic() + self.keep_awake_s
+                ok = self.link.set_rts(False)
+                if ok:
+                    self._stop.wait(1.0)
+                    self.link.set_rts(True)
+                elif self.keep_awake_supported is None:
+                    log.info("no RTS on %s: BRC keep-awake pulses are off", self.link.port_name)
+                self.keep_awake_supported = ok
             with self._lock:
                 stale = time.monotonic() - self._last_cmd > self.watchdog_s
                 if self._moving and stale:
@@ -180,8 +200,13 @@ class Robot:
                 time.sleep(0.01)
                 continue
             before = self.link.reconnects
-            with self._io:
-                data = self.link.read(4096)
+            try:
+                with self._io:
+                    data = self.link.read(4096)
+            except LinkError as exc:
+                self.link_error = str(exc)
+                log.error("serial link lost for good: %s", exc)
+                return
             if self.link.reconnects != before:
                 self._resume_after_reconnect()
                 continue
@@ -194,12 +219,13 @@ class Robot:
                     self._integrate(frame)
 
     def _resume_after_reconnect(self) -> None:
-        """A reopened port: the robot kept its mode and stream on a real line drop; a pty that was
-        recreated needs them again, so re-send Start + mode + Stream."""
+        """A reopened port: a robot whose line dropped may have lost its mode (a pty that was
+        recreated certainly has), so re-send Start, the last requested mode and the Stream."""
         with self._lock:
             parser = self._stream
+            mode = {"passive": b"", "safe": C.safe(), "full": C.full()}[self._mode_requested]
             try:
-                self.link.write(C.start() + C.safe())
+                self.link.write(C.start() + mode)
                 if parser is not None:
                     self.link.write(C.stream(self.model, parser.ids, self.link.baud))
                     self._enc = None

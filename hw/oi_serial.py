@@ -60,6 +60,17 @@ class SerialLink:
                 time.sleep(wait)
                 wait = min(wait * 2, 1.0)
 
+    def set_rts(self, level: bool) -> bool:
+        """Drive RTS (wired to the robot's BRC pin by common USB cables); False where the port
+        has no modem-control lines (a pty, some adapters)."""
+        try:
+            if self._ser is None:
+                return False
+            self._ser.rts = level
+            return True
+        except (serial.SerialException, OSError, ValueError):
+            return False
+
     def write(self, data: bytes) -> None:
         with self._wlock:
             for attempt in range(2):

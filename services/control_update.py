@@ -30,7 +30,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     latest: dict = {"est": None}
     fresh = threading.Event()
     bus = Bus("control-update", cfg["game"], cfg["bus"])
-    version = int(time.time() * 1000) % 1_000_000_000  # a restarted service keeps counting up
+    version = int(time.time() * 1000)  # a restarted service keeps counting up
 
     def on_est(m: M.SpeedEstimate) -> None:
         latest["est"] = m

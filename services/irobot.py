@@ -66,6 +66,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
             if last_mode in ("safe", "full") and mode == "passive":
                 fault("stopped", {"mode": mode})
             last_mode, last_safety = mode, safety
+            if robot.link_error:
+                fault("link_lost", {"error": robot.link_error})
+                break
     except LinkError as exc:
         fault("link_lost", {"error": str(exc)})
     finally:

@@ -6,6 +6,7 @@ in the law, estimated speed; (iii) estimated position and speed (default)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -76,7 +77,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     dT = float(p.get("dT", 0.1))
     kf = make_filter(dT, p.get("kf_gamma", 10.0), p.get("kf_lambda", 40.0))
     state = {"partition": initial_partition(game, grid), "version": 0, "u": 0.0, "truth": None,
-             "started": False}
+             "started": False, "used": 0}
     vf = None
     if case == "i":
         from .evader import cached_value
@@ -93,10 +94,10 @@ def run(cfg: dict, stop: threading.Event) -> int:
             return
         part = Partition(grid, M.unpack_labels(m.labels, m.n), tuple(m.laws), m.lookahead)
         with lock:
-            if m.version > state["version"] or m.hdr.sender != state.get("from"):
-                state.update(partition=part, version=m.version, **{"from": m.hdr.sender})
-                import time as _t
-                e2e_ms.append((_t.monotonic() - m.est_meas_t_mono) * 1e3)
+            # latest wins; a restarted control-update starts a higher version series
+            if m.version > state["version"]:
+                state.update(partition=part, version=m.version, used=state["used"] + 1)
+                e2e_ms.append((time.monotonic() - m.est_meas_t_mono) * 1e3)
 
     def on_truth(m: M.PlantTruth) -> None:
         with lock:
@@ -138,7 +139,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         while not stop.wait(0.1):
             pass
         write_stats(cfg["out"], "pursuer", {
-            "messages": bus.stats_dict(), "partitions_used": state["version"],
+            "messages": bus.stats_dict(), "partitions_used": state["used"],
             "e2e_estimate_to_partition_ms": summary(e2e_ms),
             "latency_ms": {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms},
         })

@@ -160,3 +160,29 @@ def test_baud_command_changes_the_line_budget():
     finally:
         r.close()
         sim.stop()
+
+
+def test_keep_awake_is_switched_off_without_modem_lines():
+    sim = RobotSim("create2").start()
+    r = Robot(sim.port, "create2", keep_awake_s=0.1)
+    try:
+        r.start()
+        assert wait_until(lambda: r.keep_awake_supported is False, 2.0)
+        assert r.mode() == "passive"  # the driver keeps working
+    finally:
+        r.close()
+        sim.stop()
+
+
+def test_link_loss_is_reported():
+    sim = RobotSim("create2").start()
+    r = Robot(sim.port, "create2")
+    r.link.reconnect_s = 0.5
+    try:
+        r.start()
+        r.stream()
+        assert wait_until(lambda: r.stream_stats.frames > 3)
+        sim.stop()  # the port goes away for good
+        assert wait_until(lambda: r.link_error is not None, 5.0)
+    finally:
+        r.close()
