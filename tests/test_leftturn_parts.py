@@ -1,0 +1,76 @@
+"""Ch. 7 building blocks: path feasibility, the sliding-mode tracker, the EKF on simulated
+Cricket ranges."""
+
+import numpy as np
+import pytest
+
+from swerve.common.ekf import RobotEKF
+from swerve.common.tracking import integrate_path, sliding_mode_d
+from swerve.sim.cricket import CricketSystem
+
+VE, RE = 0.038, 1.0
+
+
+def drive(x, d, dt, n=5):
+    for _ in range(n):
+        w = VE * d / RE
+        x = x + dt / n * np.array([VE * np.sin(x[2]), VE * np.cos(x[2]), w])
+    return x
+
+
+def test_generated_paths_are_feasible():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        path = integrate_path(np.array([1.0, 0.5, 0.3]), rng.uniform(-1, 1, 8), VE, RE, 2.0)
+        r = path.curvature_radius()
+        assert np.all(np.abs(r[np.isfinite(r)]) >= RE * (1 - 1e-6))
+
+
+@pytest.mark.parametrize("d_path", [0.0, 0.4])
+def test_tracker_converges(d_path):
+    """Straight (d=0) and curved (radius r_e/0.4 = 2.5 m) paths, starting 0.15 m off and 0.3
+    rad askew: the offset falls below 2 cm and stays there."""
+    path = integrate_path(np.array([0.0, 0.0, 0.0]), np.full(60, d_path), VE, RE, 2.0)
+    x = np.array([0.15, 0.0, -0.3])
+    offs = []
+    for _ in range(1000):
+        d = sliding_mode_d(x, path, RE)
+        x = drive(x, d, 0.1)
+        offs.append(np.min(np.hypot(*(path.xy - x[:2]).T)))
+    offs = np.array(offs)
+    assert offs[0] > 0.1 and offs[-300:].max() < 0.02
+
+
+def test_ekf_converges_on_cricket_ranges():
+    cs = CricketSystem(rng=np.random.default_rng(3))
+    hmap = cs.calibrate(nx=25, ny=17, samples=4)
+    cs.rng = np.random.default_rng(4)
+    ekf = RobotEKF(VE, RE, dT=0.5, hmap=hmap)
+    x = np.array([2.9, 0.8, np.pi / 2])  # a 1 m circle inside the room (d = -1: left)
+    ekf.init(x + np.array([0.3, -0.25, 0.3]))
+    errs = [np.hypot(0.3, -0.25)]
+    for k in range(400):
+        d = -1.0
+        x = drive(x, d, 0.5)
+        ekf.predict(d)
+        ekf.update(cs.measure(x))
+        errs.append(np.hypot(*(ekf.x[:2] - x[:2])))
+    assert errs[0] > 0.3
+    assert np.median(errs[-100:]) < 0.05
+    assert ekf.updates > 100
+    print('final error', np.median(errs[-100:]), 'rejected', ekf.rejected)
+
+
+def test_v_minus_hc_reaches_the_turn_discs():
+    """Sec. 7.4 parameters in the reduced frame: vp = ve = 0.038 m/s, r_p = 3 m, l = 0.33 m."""
+    from swerve.common.game import Game
+    from swerve.common.grid import Grid
+    from swerve.common.leftturn import collision_ball, turn_discs, v_minus_hc
+    game = Game(vp=0.038, ve=0.038, r=3.0, l=0.33)
+    grid = Grid(61, 6.0)
+    vf = v_minus_hc(game, grid)
+    t_e = turn_discs(game, grid) & ~collision_ball(game, grid)
+    assert (vf.V[t_e] == 0).all()
+    assert not np.isfinite(vf.V[collision_ball(game, grid)]).any()
+    reach = np.isfinite(vf.V) & ~t_e
+    assert reach.sum() > 0.2 * t_e.sum()  # states outside T_E from where the evader gets in
