@@ -24,7 +24,8 @@ class Path:
         ds = np.hypot(*np.diff(self.xy, axis=0).T)
         dth = np.diff(np.unwrap(self.heading))
         with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(np.abs(dth) > 1e-12, ds / dth, np.inf)
+            # exact for an arc between samples: chord = 2 R sin(dth / 2)
+            r = np.where(np.abs(dth) > 1e-12, ds / (2 * np.sin(dth / 2)), np.inf)
         return np.append(r, r[-1] if r.size else np.inf)
 
 

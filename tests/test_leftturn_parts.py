@@ -74,3 +74,17 @@ def test_v_minus_hc_reaches_the_turn_discs():
     assert not np.isfinite(vf.V[collision_ball(game, grid)]).any()
     reach = np.isfinite(vf.V) & ~t_e
     assert reach.sum() > 0.2 * t_e.sum()  # states outside T_E from where the evader gets in
+
+
+def test_planner_keeps_the_lane_and_a_feasible_path():
+    from swerve.common.game import Game, Pose
+    from swerve.common.grid import Grid
+    from swerve.common.leftturn import v_minus_hc
+    from swerve.common.planner import plan_path
+    game = Game(vp=0.038, ve=0.038, r=3.0, l=0.33)
+    vf = v_minus_hc(game, Grid(61, 6.0))
+    far = Pose(50.0, 1.576, -np.pi / 2)  # no pursuer anywhere near
+    plan = plan_path(np.array([0.5, 0.9, np.pi / 2]), far, -1.0, vf, game, RE)
+    assert 0.1 < plan.path.xy[:, 1].min() and plan.path.xy[:, 1].max() < 1.1
+    r = plan.path.curvature_radius()
+    assert np.all(np.abs(r[np.isfinite(r)]) >= RE * (1 - 1e-6))
