@@ -85,6 +85,15 @@ def default_horizon(game: Game, grid: Grid) -> float:
     return 3.0 * diag / closing + 2.0 * math.pi * game.r / game.vp
 
 
+def hjb_horizon(game: Game, grid: Grid) -> float:
+    """Horizon of the fixed-law problems: three box diagonals at the pursuer's speed. The
+    evader's way into (or out of) a partition is a local manoeuvre; unlike the HJI's capture
+    time it does not grow without bound as ve -> vp (with the closing speed here the update at
+    ve_hat = 0.99 vp took 212 ms at grid 51)."""
+    diag = 2.0 * math.sqrt(2.0) * grid.bound
+    return 3.0 * diag / game.vp + 2.0 * math.pi * game.r / game.vp
+
+
 def target_mask(game: Game, grid: Grid) -> np.ndarray:
     """Nodes of the capture set T = {|x| <= l} (Eq. 6.8)."""
     X1, X2 = grid.mesh()
@@ -170,7 +179,7 @@ def solve_hjb(game: Game, grid: Grid, target: np.ndarray, u_node: np.ndarray,
     kind = np.where(target, K.TARGET, K.FREE).astype(np.int8)
     if avoid is not None:
         kind[avoid & ~target] = K.AVOID
-    h = default_horizon(game, grid) if horizon is None else horizon
+    h = hjb_horizon(game, grid) if horizon is None else horizon
     mode = 1 if evader_reaches else 2
     edge = K.EDGE_ABSORB if evader_reaches else K.EDGE_TARGET
     return _run(mode, kind, game, grid, controls, u_node, edge, h, method, eps,
