@@ -114,15 +114,17 @@ def _z_to_v(z: np.ndarray, lam: float, n: int) -> np.ndarray:
 def _run(mode: int, kind: np.ndarray, game: Game, grid: Grid, controls: Controls,
          u_node: np.ndarray, edge: int, horizon: float, method: str,
          eps: float | None, max_sweeps: int, lam_scale: float | None = None,
-         reach_factor: float = 1.0) -> ValueFunction:
+         reach_factor: float = 1.0, headings: np.ndarray | None = None,
+         pursuer_moves: bool = True) -> ValueFunction:
     if method not in METHODS:
         raise InvalidParameter(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not (math.isfinite(horizon) and horizon > 0):
         raise InvalidParameter(f"horizon must be a positive finite time, got {horizon!r}")
     n = grid.n
     lam = kruzkov_lambda(horizon, lam_scale)
-    d = controls.d
+    d = controls.d if headings is None else np.asarray(headings, dtype=float)
     sd, cd = np.sin(d), np.cos(d)
+    vp = game.vp if pursuer_moves else 0.0  # 0: the evader alone in absolute coordinates
     far_slope = 1.0 / (game.vp - game.ve) if game.vp > game.ve else 0.0
     z_cap = math.exp(-lam * horizon * reach_factor)
     lo = -grid.bound
@@ -133,14 +135,14 @@ def _run(mode: int, kind: np.ndarray, game: Game, grid: Grid, controls: Controls
     t0 = time.perf_counter()
     if method == "fmsl":
         z, touched, pops, ok = K.fmsl(
-            mode, kind_flat, n, lo, grid.dx, game.vp, game.ve, game.r, controls.u, u_flat,
+            mode, kind_flat, n, lo, grid.dx, vp, game.ve, game.r, controls.u, u_flat,
             sd, cd, lam, edge, far_slope, z_cap, eps, max_sweeps)
         nodes, iters = int(touched.sum()), int(pops)
     else:
         z, sweeps, ok = K.value_iteration(
-            mode, kind_flat, n, lo, grid.dx, game.vp, game.ve, game.r, controls.u, u_flat,
+            mode, kind_flat, n, lo, grid.dx, vp, game.ve, game.r, controls.u, u_flat,
             sd, cd, lam, edge, far_slope, z_cap, eps, max_sweeps)
-        nodes, iters = n * n * int(sweeps), int(sweeps)
+        nodes, iters = n * n, int(sweeps)
     seconds = time.perf_counter() - t0
     if not ok:
         raise SolverError(f"{method} did not converge within its bound ({iters} steps)")
@@ -163,8 +165,13 @@ def solve_hjb(game: Game, grid: Grid, target: np.ndarray, u_node: np.ndarray,
               avoid: np.ndarray | None = None, evader_reaches: bool = True,
               controls: Controls = Controls(), method: str = "fmsl",
               horizon: float | None = None, eps: float | None = None,
-              max_sweeps: int = 20000) -> ValueFunction:
+              max_sweeps: int = 20000, headings: np.ndarray | None = None,
+              pursuer_moves: bool = True) -> ValueFunction:
     """Time for the evader to reach `target` against the fixed pursuer law `u_node` (Prop. 3/4).
+
+    `headings` replaces the uniform evader headings of `controls` (a restricted set D, Def. 6);
+    pursuer_moves=False drops f_P: the evader's own time-optimal problem in absolute
+    coordinates (Eq. 7.8).
 
     evader_reaches=True: the evader steers into the target as fast as it can (Eq. 5.32, V < inf
     where it can force entry); False: it keeps out of it as long as it can (Eq. 5.33, V = inf
@@ -183,4 +190,4 @@ def solve_hjb(game: Game, grid: Grid, target: np.ndarray, u_node: np.ndarray,
     mode = 1 if evader_reaches else 2
     edge = K.EDGE_ABSORB if evader_reaches else K.EDGE_TARGET
     return _run(mode, kind, game, grid, controls, u_node, edge, h, method, eps,
-                max_sweeps, hjb_lam_scale(grid), HJB_REACH_FACTOR)
+                max_sweeps, hjb_lam_scale(grid), HJB_REACH_FACTOR, headings, pursuer_moves)

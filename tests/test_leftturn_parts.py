@@ -88,3 +88,21 @@ def test_planner_keeps_the_lane_and_a_feasible_path():
     assert 0.1 < plan.path.xy[:, 1].min() and plan.path.xy[:, 1].max() < 1.1
     r = plan.path.curvature_radius()
     assert np.all(np.abs(r[np.isfinite(r)]) >= RE * (1 - 1e-6))
+
+
+def test_lane_value_is_finite_on_the_road_and_leads_to_the_centre():
+    from swerve.common.grid import Grid
+    from swerve.common.leftturn import lane_value
+    grid = Grid(81, 2.4)  # x2 - 1.07 in [-2.4, 2.4] covers the road [0, 2.14]; x1 long enough
+    vf = lane_value(0.038, grid, 1.07, lane=(0.0, 1.07), road=(0.0, 2.14))
+    X1, X2 = grid.mesh()
+    x2 = X2 + 1.07
+    # the evader's own lane (the grid's x1 extent bounds how far it can drift sideways)
+    own_lane = (x2 > 0.05) & (x2 < 1.07)
+    assert np.isfinite(vf.V[own_lane & (np.abs(X1) < 0.5)]).all()
+    assert not np.isfinite(vf.V[(x2 <= 0) | (x2 >= 2.14)]).any()
+    # from the lane's edge the time is about the lateral distance / (ve sin 30 deg)
+    i = np.argmin(np.abs(grid.axis - 0.0))
+    j = np.argmin(np.abs(x2[i] - 1.0))
+    lateral = abs(x2[i, j] - 0.535) - 0.05
+    assert vf.V[i, j] == pytest.approx(lateral / (0.038 * 0.5), rel=0.25)
