@@ -45,7 +45,9 @@ class Plan:
     v_final: float
 
 
-def _v_at(vf: ValueFunction, z: np.ndarray, big: float) -> float:
+def _v_at(vf: ValueFunction | None, z: np.ndarray, big: float) -> float:
+    if vf is None:
+        return 0.0  # no pursuer to avoid (after t*, Prop. 6): only the lane term counts
     g = vf.grid
     if not g.contains(z):
         return 0.0  # far from the pursuer: nothing to avoid
@@ -53,7 +55,7 @@ def _v_at(vf: ValueFunction, z: np.ndarray, big: float) -> float:
     return min(v, big)
 
 
-def plan_path(x0: np.ndarray, pursuer: Pose, u_pursuer: float, vf: ValueFunction,
+def plan_path(x0: np.ndarray, pursuer: Pose, u_pursuer: float, vf: ValueFunction | None,
               game: Game, re: float, cfg: PlannerConfig = PlannerConfig()) -> Plan:
     """x0 = (x1, x2, x3) evader pose; game carries vp, ve, r = r_p, l of the reduced model."""
     best = None

@@ -106,3 +106,13 @@ def test_lane_value_is_finite_on_the_road_and_leads_to_the_centre():
     j = np.argmin(np.abs(x2[i] - 1.0))
     lateral = abs(x2[i, j] - 0.535) - 0.05
     assert vf.V[i, j] == pytest.approx(lateral / (0.038 * 0.5), rel=0.25)
+
+
+def test_batch_left_turn_avoids_a_late_turner():
+    """Pursuer turning left at x1 = 4.5: driving straight passes within 0.34 m (l = 0.33) from
+    (0.5, 0.8); the planned manoeuvre succeeds with a wider berth."""
+    from swerve.sim.leftturn_sim import Scenario, simulate
+    r = simulate(np.array([0.5, 0.8, np.pi / 2]), Scenario(turn_x1=4.5))
+    assert r.outcome == "success"
+    assert r.min_separation_m > 0.45
+    assert r.t_star is not None
