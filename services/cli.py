@@ -74,6 +74,11 @@ def _build() -> argparse.ArgumentParser:
     run.add_argument("--headless", action="store_true")
     run.add_argument("--out", type=Path)
     run.add_argument("--time-limit", type=_positive(float), default=60.0)
+    ex = sub.add_parser("experiment", help="batch experiments (no wall clock)")
+    ex.add_argument("name", choices=("left-turn-region",))
+    ex.add_argument("--samples", type=_positive(int), default=100)
+    ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--out", type=Path, required=True)
     la = sub.add_parser("launch", help="start one machine's services of a launch graph")
     la.add_argument("graph", type=Path)
     la.add_argument("--machine", required=True)
@@ -190,6 +195,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"captured={rep['captured']} capture_time_s={rep['capture_time_s']} "
                   f"report={run_dir / 'report.json'}")
             return code
+        elif args.cmd == "experiment":
+            from ..sim.leftturn_experiment import run as run_experiment
+            if args.samples > 100000:
+                raise UsageError("--samples is at most 100000")
+            res = run_experiment(args.samples, args.seed, args.out)
+            lo, hi = res["ci95"]
+            print(f"success_fraction={res['success_fraction']:.3f} (95% CI {lo:.3f}-{hi:.3f}, "
+                  f"n={res['samples']}) -> {args.out / 'region.json'}")
+            return 0
         elif args.cmd == "launch":
             from .launcher import run_launch
             return run_launch(str(args.graph), args.machine,

@@ -18,7 +18,7 @@ from ..common.game import Game, Pose, pursuer_step, to_reduced
 from ..common.grid import Grid
 from ..common.leftturn import v_minus_hc
 from ..common.planner import PlannerConfig, plan_path
-from ..common.tracking import sliding_mode_d
+from ..common.tracking import integrate_path, sliding_mode_d
 
 ROAD_X2 = (0.0, 2.14)
 ROAD_X1 = (0.0, 5.8)
@@ -83,7 +83,14 @@ def simulate(evader0: np.ndarray, sc: Scenario = Scenario(),
         if t_star is None and in_te and np.hypot(*z) > sc.l:
             t_star = t
             next_plan = t  # Prop. 6: switch to the lane law now
-        if t >= next_plan:
+        # after t*, hold the heading until the pursuer has passed (Sec. 7.2.2: do not veer
+        # towards the pursuer to get back to the path), then plan back to the lane
+        ahead = np.array([np.sin(x[2]), np.cos(x[2])]) @ (np.array([pose.y1, pose.y2]) - x[:2])
+        passed = ahead < 0 or pose.y2 < ROAD_X2[0]
+        if t_star is not None and not passed:
+            path = integrate_path(x, np.zeros(4), sc.ve, sc.re, sc.plan_every_s)
+            next_plan = t
+        elif t >= next_plan:
             t0 = time.perf_counter()
             plan = plan_path(x, pose, u, vf if t_star is None else None, game, sc.re, cfg)
             plan_ms.append((time.perf_counter() - t0) * 1e3)

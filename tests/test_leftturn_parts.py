@@ -116,3 +116,33 @@ def test_batch_left_turn_avoids_a_late_turner():
     assert r.outcome == "success"
     assert r.min_separation_m > 0.45
     assert r.t_star is not None
+
+
+@pytest.mark.parametrize("x1", [2.0, 3.0])
+def test_batch_left_turn_against_an_immediate_turner(x1):
+    """The pursuer turns at once (x1 = 5.35); evader starts far enough along the road avoid it.
+    (Starts at x1 <= 1.5 currently collide; whether that is the dissertation's region B is not
+    yet checked against Fig. 7.8.)"""
+    from swerve.sim.leftturn_sim import Scenario, simulate
+    r = simulate(np.array([x1, 0.8, np.pi / 2]), Scenario(turn_x1=5.35))
+    assert r.outcome == "success" and r.min_separation_m > 0.33
+
+
+def test_region_experiment_cli(tmp_path):
+    import json
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "swerve.services.cli", "experiment",
+                        "left-turn-region", "--samples", "4", "--seed", "2", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    res = json.loads((tmp_path / "region.json").read_text())
+    assert res["samples"] == 4 and 0 <= res["success_fraction"] <= 1
+    lo, hi = res["ci95"]
+    assert lo <= res["success_fraction"] <= hi
+    assert sum(res["outcomes"].values()) == 4
+    assert (tmp_path / "region.png").stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, "-m", "swerve.services.cli", "experiment",
+                          "left-turn-region", "--samples", "0", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr

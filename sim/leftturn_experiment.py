@@ -1,0 +1,89 @@
+"""`swerve experiment left-turn-region`: Monte Carlo of Fig. 7.7/7.8 with the batch scenario.
+
+Evader starts uniform over Omega (its lane, x1 in [0, 3.5], x2 in [0.1, 1.0], heading along the
+road), the pursuer's turn point uniform in x1 in [4.5, 5.35]; the success fraction with a Wilson
+95 % interval goes to DIR/region.json and the map of outcomes to DIR/region.png.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .leftturn_sim import Scenario, simulate
+
+OMEGA = ((0.0, 3.5), (0.1, 1.0))
+TURN_X1 = (4.5, 5.35)
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def run(samples: int, seed: int, out: Path, progress: bool = True) -> dict:
+    rng = np.random.default_rng(seed)
+    rows = []
+    t0 = time.monotonic()
+    for k in range(samples):
+        x1 = rng.uniform(*OMEGA[0])
+        x2 = rng.uniform(*OMEGA[1])
+        tx = rng.uniform(*TURN_X1)
+        r = simulate(np.array([x1, x2, np.pi / 2]), Scenario(turn_x1=tx))
+        rows.append({"x1": x1, "x2": x2, "turn_x1": tx, "outcome": r.outcome,
+                     "min_separation_m": r.min_separation_m})
+        if progress:
+            done = (k + 1) / samples
+            eta = (time.monotonic() - t0) / (k + 1) * (samples - k - 1)
+            bar = "#" * int(30 * done)
+            sys.stderr.write(f"\r[{bar:<30}] {k + 1}/{samples}  eta {eta:5.0f} s")
+            sys.stderr.flush()
+    if progress:
+        sys.stderr.write("\n")
+    ok = sum(r["outcome"] == "success" for r in rows)
+    lo, hi = wilson(ok, samples)
+    res = {"success_fraction": ok / samples, "samples": samples, "ci95": [lo, hi],
+           "seed": seed, "omega": OMEGA, "turn_x1": TURN_X1,
+           "outcomes": {o: sum(r["outcome"] == o for r in rows)
+                        for o in ("success", "collision", "left_road", "timeout")},
+           "runs": rows}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "region.json").write_text(json.dumps(res, indent=1))
+    _draw(rows, out / "region.png", res)
+    return res
+
+
+def _draw(rows: list, path: Path, res: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    colors = {"success": "tab:green", "collision": "tab:red", "left_road": "tab:orange",
+              "timeout": "tab:gray"}
+    fig, ax = plt.subplots(figsize=(8, 3.6), dpi=110)
+    for o, c in colors.items():
+        pts = [(r["x1"], r["x2"]) for r in rows if r["outcome"] == o]
+        if pts:
+            a = np.array(pts)
+            ax.scatter(a[:, 0], a[:, 1], s=14, c=c, label=f"{o} ({len(pts)})")
+    ax.axhline(1.07, color="k", lw=0.8, ls="--")
+    ax.set_xlim(0, 5.8)
+    ax.set_ylim(0, 2.14)
+    ax.set_xlabel("evader start x1 (m)")
+    ax.set_ylabel("x2 (m)")
+    lo, hi = res["ci95"]
+    ax.set_title(f"Fig. 7.8-like: success {res['success_fraction']:.0%} "
+                 f"(95 % CI {lo:.0%}-{hi:.0%}, n={res['samples']})")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
