@@ -43,22 +43,14 @@ class ValueFunction:
     method: str
     seconds: float
     horizon: float
+    lam: float  # the Kruzkov scale the values were computed with (z = exp(-lam V))
     z: np.ndarray = field(repr=False)
-
-    @property
-    def lam(self) -> float:
-        return kruzkov_lambda(self.horizon)
 
     @property
     def finite(self) -> np.ndarray:
         return np.isfinite(self.V)
 
 
-def kruzkov_lambda(horizon: float, scale: float | None = None) -> float:
-    return LAMBDA if scale is None else scale / horizon
-
-
-LAMBDA = 1.0
 # Stopping tolerances (seconds): fmsl stops re-computing a node once no neighbour moved by more
 # than eps; classic stops when the L2 norm of the whole-grid change (Eq. 2.29) is below eps.
 # lam * horizon of the HJI: small, so V* stays sharp where the evader escapes (Isaacs' condition
@@ -113,7 +105,7 @@ def _z_to_v(z: np.ndarray, lam: float, n: int) -> np.ndarray:
 
 def _run(mode: int, kind: np.ndarray, game: Game, grid: Grid, controls: Controls,
          u_node: np.ndarray, edge: int, horizon: float, method: str,
-         eps: float | None, max_sweeps: int, lam_scale: float | None = None,
+         eps: float | None, max_sweeps: int, lam_scale: float,
          reach_factor: float = 1.0, headings: np.ndarray | None = None,
          pursuer_moves: bool = True) -> ValueFunction:
     if method not in METHODS:
@@ -121,7 +113,7 @@ def _run(mode: int, kind: np.ndarray, game: Game, grid: Grid, controls: Controls
     if not (math.isfinite(horizon) and horizon > 0):
         raise InvalidParameter(f"horizon must be a positive finite time, got {horizon!r}")
     n = grid.n
-    lam = kruzkov_lambda(horizon, lam_scale)
+    lam = lam_scale / horizon
     d = controls.d if headings is None else np.asarray(headings, dtype=float)
     sd, cd = np.sin(d), np.cos(d)
     vp = game.vp if pursuer_moves else 0.0  # 0: the evader alone in absolute coordinates
@@ -148,7 +140,7 @@ def _run(mode: int, kind: np.ndarray, game: Game, grid: Grid, controls: Controls
         raise SolverError(f"{method} did not converge within its bound ({iters} steps)")
     V = _z_to_v(z, lam, n)
     V[V > horizon] = np.inf
-    return ValueFunction(grid, V, nodes, iters, method, seconds, horizon, z)
+    return ValueFunction(grid, V, nodes, iters, method, seconds, horizon, lam, z)
 
 
 def solve_hji(game: Game, grid: Grid, controls: Controls = Controls(), method: str = "fmsl",

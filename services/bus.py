@@ -123,6 +123,12 @@ class Bus:
         self._subs.append(self.session.liveliness().declare_subscriber(
             self.key("alive/*"), cb, history=True))
 
+    def latency_summary(self) -> dict:
+        """{topic: {p50, p99, max, n}} of the receive latencies this session measured."""
+        from .runtime import summary
+        with self._lock:
+            return {t: summary(s.latency_ms) for t, s in self.stats.items() if s.latency_ms}
+
     def alive(self, timeout: float = 1.0) -> list[str]:
         replies = self.session.liveliness().get(self.key("alive/*"), timeout=timeout)
         return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok)

@@ -71,7 +71,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
                 break
         write_stats(cfg["out"], "control-update", {
             "update_ms": summary(times_ms), "failures": failures, "messages": bus.stats_dict(),
-            "latency_ms": {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms},
+            "latency_ms": bus.latency_summary(),
         })
         return 0
     finally:

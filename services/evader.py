@@ -20,16 +20,17 @@ from .runtime import write_stats
 
 
 def cached_value(game: Game, grid: Grid, controls: Controls, cache_dir: Path) -> ValueFunction:
-    key = hashlib.sha1(json.dumps([game.as_dict(), grid.as_dict(), controls.as_dict(), 3],
+    key = hashlib.sha1(json.dumps([game.as_dict(), grid.as_dict(), controls.as_dict(), 4],
                                   sort_keys=True).encode()).hexdigest()[:16]
     path = cache_dir / f"V_{key}.npz"
     if path.exists():
         data = np.load(path)
-        return ValueFunction(grid, data["V"], 0, 0, "cache", 0.0, float(data["horizon"]), data["z"])
+        return ValueFunction(grid, data["V"], 0, 0, "cache", 0.0, float(data["horizon"]),
+                             float(data["lam"]), data["z"])
     vf = solve_hji(game, grid, controls)
     cache_dir.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, V=vf.V, z=vf.z, horizon=vf.horizon)
+    np.savez(tmp, V=vf.V, z=vf.z, horizon=vf.horizon, lam=vf.lam)
     tmp.replace(path)
     return vf
 
@@ -56,12 +57,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
         while not stop.wait(0.1):
             pass
         write_stats(cfg["out"], "evader", {"messages": bus.stats_dict(),
-                                           "latency_ms": _lat(bus)})
+                                           "latency_ms": bus.latency_summary()})
         return 0
     finally:
         bus.close()
 
-
-def _lat(bus: Bus) -> dict:
-    from .runtime import summary
-    return {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms}

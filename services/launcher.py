@@ -111,8 +111,16 @@ class Supervisor:
         return {p.name: p.popen.pid for p in self.procs if p.popen}
 
 
-def _service_cmd(name: str, cfg_path: Path) -> list:
-    return [sys.executable, "-m", "swerve.services.service", name, "--config", str(cfg_path)]
+def _service_procs(names, run_dir: Path, game_id: str, bus_cfg: dict, params: dict) -> list:
+    """One config file and one supervised process per service, all in run_dir."""
+    procs = []
+    for name in names:
+        cfg_path = run_dir / f"{name}.config.json"
+        cfg_path.write_text(json.dumps({"game": game_id, "bus": bus_cfg, "params": params,
+                                        "out": str(run_dir)}, indent=1))
+        cmd = [sys.executable, "-m", "swerve.services.service", name, "--config", str(cfg_path)]
+        procs.append(Proc(name, cmd, run_dir / f"{name}.out"))
+    return procs
 
 
 @dataclass
@@ -171,12 +179,7 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
     bus_cfg = {"mode": "client", "connect": [f"tcp/127.0.0.1:{port}"]}
     # where the game can be joined from outside (monitoring, fault-injection tests)
     (run_dir / "bus.json").write_text(json.dumps({"game": game_id, "bus": bus_cfg}))
-    procs = []
-    for name in SERVICES:
-        cfg_path = run_dir / f"{name}.config.json"
-        cfg_path.write_text(json.dumps({"game": game_id, "bus": bus_cfg, "params": p,
-                                        "out": str(run_dir)}, indent=1))
-        procs.append(Proc(name, _service_cmd(name, cfg_path), run_dir / f"{name}.out"))
+    procs = _service_procs(SERVICES, run_dir, game_id, bus_cfg, p)
     sup = Supervisor(procs)
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -414,12 +417,7 @@ def run_launch(graph_path: str, machine: str, out: str | None = None,
     local = [e.replace("0.0.0.0", "127.0.0.1") for e in m["listen"]]
     bus_cfg = {"mode": "client", "connect": local[:1]}
     p = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, **g.params}
-    procs = []
-    for name in g.nodes_on(machine):
-        cfg_path = run_dir / f"{name}.config.json"
-        cfg_path.write_text(json.dumps({"game": g.game, "bus": bus_cfg, "params": p,
-                                        "out": str(run_dir)}, indent=1))
-        procs.append(Proc(name, _service_cmd(name, cfg_path), run_dir / f"{name}.out"))
+    procs = _service_procs(g.nodes_on(machine), run_dir, g.game, bus_cfg, p)
     sup = Supervisor(procs)
     stop = threading.Event()
     ended = threading.Event()

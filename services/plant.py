@@ -72,7 +72,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
             "captured": captured, "capture_time_s": t if captured else None,
             "tick_jitter_ms": summary(pacer.jitter_ms), "deadline_misses": pacer.misses,
             "stale_inputs": stale, "messages": bus.stats_dict(),
-            "latency_ms": {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms},
+            "latency_ms": bus.latency_summary(),
         })
         time.sleep(0.2)  # let the end event leave before the session closes
         return 0

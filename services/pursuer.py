@@ -141,7 +141,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         write_stats(cfg["out"], "pursuer", {
             "messages": bus.stats_dict(), "partitions_used": state["used"],
             "e2e_estimate_to_partition_ms": summary(e2e_ms),
-            "latency_ms": {k: summary(v.latency_ms) for k, v in bus.stats.items() if v.latency_ms},
+            "latency_ms": bus.latency_summary(),
         })
         return 0
     finally:

@@ -12,7 +12,6 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
 
 REQUIRED = {"captured", "capture_time_s", "update_ms", "latency_ms",
             "e2e_estimate_to_partition_ms", "tick_jitter_ms", "deadline_misses", "messages",

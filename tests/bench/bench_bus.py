@@ -57,7 +57,7 @@ def receiver(mode: str, port: int, count: int) -> None:
                 lat.append((time.monotonic() - t) * 1e3)
                 if len(lat) >= count:
                     done.set()
-            sub = s.declare_subscriber("swerve/bench/estimate", cb)
+            sub = s.declare_subscriber("swerve/bench/estimate", cb)  # noqa: F841 keep alive
         else:
             bus = Bus("bench-rx", "bench", cfg)
 

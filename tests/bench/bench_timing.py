@@ -45,7 +45,6 @@ def e2e() -> dict:
 
 
 def jitter(rate: float, seconds: float) -> dict:
-    import numpy as np
 
     from swerve.common import messages as M
     from swerve.services.bus import Bus
