@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .game import Game, Pose, pursuer_step, to_reduced
+from .game import Game, Pose, pursuer_step
 from .solvers import ValueFunction
 from .tracking import Path, integrate_path
 
@@ -45,36 +45,72 @@ class Plan:
     v_final: float
 
 
-def _v_at(vf: ValueFunction | None, z: np.ndarray, big: float) -> float:
-    if vf is None:
-        return 0.0  # no pursuer to avoid (after t*, Prop. 6): only the lane term counts
+def _v_at(vf: ValueFunction, z: np.ndarray, big: float) -> np.ndarray:
+    """V_-hc at reduced states z (..., 2) by bilinear interpolation, inf read as `big`; 0 outside
+    the grid (far from the pursuer: nothing to avoid)."""
     g = vf.grid
-    if not g.contains(z):
-        return 0.0  # far from the pursuer: nothing to avoid
-    v = g.interpolate(np.where(np.isfinite(vf.V), vf.V, big), z)
-    return min(v, big)
+    V = np.minimum(np.where(np.isfinite(vf.V), vf.V, big), big)
+    f = (np.clip(z, -g.bound, g.bound) + g.bound) / g.dx
+    i0 = np.minimum(np.floor(f).astype(int), g.n - 2)
+    s = f - i0
+    a, b = i0[..., 0], i0[..., 1]
+    s1, s2 = s[..., 0], s[..., 1]
+    v = ((1 - s1) * (1 - s2) * V[a, b] + s1 * (1 - s2) * V[a + 1, b]
+         + (1 - s1) * s2 * V[a, b + 1] + s1 * s2 * V[a + 1, b + 1])
+    inside = (np.abs(z) <= g.bound).all(axis=-1)
+    return np.where(inside, v, 0.0)
 
 
-def plan_path(x0: np.ndarray, pursuer: Pose, u_pursuer: float, vf: ValueFunction | None,
-              game: Game, re: float, cfg: PlannerConfig = PlannerConfig()) -> Plan:
-    """x0 = (x1, x2, x3) evader pose; game carries vp, ve, r = r_p, l of the reduced model."""
-    best = None
+def _rollout(x0: np.ndarray, d: np.ndarray, ve: float, re: float, dt: float,
+             substeps: int) -> np.ndarray:
+    """Eq. 7.24 for every candidate at once: d (K, steps) -> positions (K, steps + 1, 2), the
+    same exact arcs as `integrate_path`."""
+    K, steps = d.shape
+    x = np.tile(np.asarray(x0, float), (K, 1))
+    out = np.empty((K, steps + 1, 2))
+    out[:, 0] = x[:, :2]
+    h = dt / substeps
+    for k in range(steps):
+        w = ve * d[:, k] / re
+        turn = np.abs(w) >= 1e-12
+        ws = np.where(turn, w, 1.0)
+        for _ in range(substeps):
+            th1 = x[:, 2] + w * h
+            x[:, 0] += np.where(turn, ve / ws * (np.cos(x[:, 2]) - np.cos(th1)),
+                                ve * h * np.sin(x[:, 2]))
+            x[:, 1] += np.where(turn, ve / ws * (np.sin(th1) - np.sin(x[:, 2])),
+                                ve * h * np.cos(x[:, 2]))
+            x[:, 2] = th1
+        out[:, k + 1] = x[:, :2]
+    return out
+
+
+def plan_path(x0: np.ndarray, pursuer: Pose | None, u_pursuer: float,
+              vf: ValueFunction | None, game: Game, re: float,
+              cfg: PlannerConfig = PlannerConfig()) -> Plan:
+    """x0 = (x1, x2, x3) evader pose; game carries vp, ve, r = r_p, l of the reduced model.
+    pursuer or vf None: no pursuer to avoid, only the lane term counts. All candidates are
+    rolled out together; the pursuer's predicted path is the same for all."""
     dt = cfg.horizon_s / cfg.steps
-    for seq in itertools.product(cfg.levels, repeat=cfg.segments):
-        d_seq = np.repeat(np.array(seq), cfg.steps // cfg.segments)
-        path = integrate_path(np.asarray(x0, float), d_seq, game.ve, re, dt, substeps=2)
-        ev = path.xy[::2]  # one point per step
-        pose = pursuer
-        vs, lane = [], []
-        for k in range(len(ev)):
-            z = to_reduced(ev[k], pose)
-            vs.append(_v_at(vf, z, cfg.big))
-            x2 = ev[k][1]
-            lane.append(np.exp((x2 - cfg.zeta1) * cfg.gamma) + np.exp((cfg.zeta2 - x2) * cfg.gamma))
-            pose = pursuer_step(game, pose, u_pursuer, dt)
-        vs = np.array(vs)
-        rate = float(np.mean(np.diff(vs))) / dt if len(vs) > 1 else 0.0
-        cost = cfg.w[0] * vs[-1] + cfg.w[1] * rate + cfg.w[2] * float(np.mean(lane))
-        if best is None or cost < best.cost:
-            best = Plan(np.array(seq), path, cost, float(vs[-1]))
-    return best
+    seqs = np.array(list(itertools.product(cfg.levels, repeat=cfg.segments)))
+    d = np.repeat(seqs, cfg.steps // cfg.segments, axis=1)
+    ev = _rollout(x0, d, game.ve, re, dt, substeps=2)  # (K, steps + 1, 2)
+    if pursuer is None or vf is None:
+        vs = np.zeros(ev.shape[:2])
+    else:
+        poses = [pursuer]
+        for _ in range(ev.shape[1] - 1):
+            poses.append(pursuer_step(game, poses[-1], u_pursuer, dt))
+        y = np.array([(p.y1, p.y2) for p in poses])
+        c = np.cos([p.y3 for p in poses])
+        s = np.sin([p.y3 for p in poses])
+        dx1, dx2 = ev[..., 0] - y[:, 0], ev[..., 1] - y[:, 1]
+        z = np.stack([dx1 * c - dx2 * s, dx1 * s + dx2 * c], axis=-1)  # to_reduced, Eq. 7.4
+        vs = _v_at(vf, z, cfg.big)
+    x2 = ev[..., 1]
+    lane = np.exp((x2 - cfg.zeta1) * cfg.gamma) + np.exp((cfg.zeta2 - x2) * cfg.gamma)
+    rate = (vs[:, -1] - vs[:, 0]) / (vs.shape[1] - 1) / dt  # mean of the differences
+    cost = cfg.w[0] * vs[:, -1] + cfg.w[1] * rate + cfg.w[2] * lane.mean(axis=1)
+    k = int(np.argmin(cost))
+    path = integrate_path(np.asarray(x0, float), d[k], game.ve, re, dt, substeps=2)
+    return Plan(seqs[k].astype(float), path, float(cost[k]), float(vs[k, -1]))
