@@ -33,8 +33,11 @@ class RobotEKF:
         self.ekf = ExtendedKalmanFilter(dim_x=3, dim_z=1)
         self.ekf.P = np.diag([0.05, 0.05, 0.3])
 
-    def init(self, x0: np.ndarray) -> None:
+    def init(self, x0: np.ndarray, std: tuple | None = None) -> None:
+        """Start from x0; `std` (m, m, rad) when the start pose is known that well."""
         self.ekf.x = np.asarray(x0, dtype=float).reshape(3, 1)
+        if std is not None:
+            self.ekf.P = np.diag(np.square(np.asarray(std, dtype=float)))
 
     @property
     def x(self) -> np.ndarray:

@@ -8,6 +8,8 @@ evader, [64]). This is the fixed-law HJB problem the partition solver already ha
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .game import Game
@@ -34,6 +36,13 @@ def v_minus_hc(game: Game, grid: Grid, controls: Controls = Controls()) -> Value
     t_e = turn_discs(game, grid) & ~t_p
     u = np.sign(X1).astype(float)
     return solve_hjb(game, grid, t_e, u, avoid=t_p, evader_reaches=True, controls=controls)
+
+
+@lru_cache(maxsize=4)
+def scenario_value(vp: float, ve: float, rp: float, l: float) -> ValueFunction:
+    """V_-hc on the grid the left-turn scenario uses (61 nodes over +-6 m, ~1 s to solve):
+    the pursuer is far from the evader when it matters at the 1 m scale of the road."""
+    return v_minus_hc(Game(vp, ve, rp, l), Grid(61, 6.0))
 
 
 # ---------------------------------------------------------------------- the lane (Def. 6)

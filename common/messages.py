@@ -128,9 +128,49 @@ class RobotState:
     bytes_dropped: int
 
 
+floats = tuple  # a list of finite numbers on the wire (field type "floats")
+
+
+@dataclass(frozen=True)
+class BeaconRanges:
+    """A Cricket listener's ranges (m) to the beacons it heard (Sec. 7.3.1): bit i of `heard`
+    set for beacon i, `ranges` in beacon order for the heard ones only."""
+    hdr: Header
+    robot: str
+    t: float
+    heard: int
+    ranges: floats
+
+
+@dataclass(frozen=True)
+class WorldPose:
+    """A robot's pose in the road frame (m, m, heading from +x2 towards +x1, Eq. 7.24);
+    source is "sim" (the simulator's truth, for the referee) or "ekf" (an estimate)."""
+    hdr: Header
+    robot: str
+    t: float
+    x1: float
+    x2: float
+    x3: float
+    source: str
+
+
+@dataclass(frozen=True)
+class FaultBroadcast:
+    """Sec. 7.3.2: an agent off its steady course broadcasts where it is (and its turn
+    command); the other treats it as the pursuer."""
+    hdr: Header
+    robot: str
+    t: float
+    x1: float
+    x2: float
+    x3: float
+    u: float
+
+
 TYPES = {c.__name__: c for c in (PlantTruth, EvaderMeasurement, SpeedEstimate, PursuerControl,
                                  EvaderControl, PartitionMsg, GameEvent, DriveCommand,
-                                 RobotState)}
+                                 RobotState, BeaconRanges, WorldPose, FaultBroadcast)}
 EVENT_KINDS = ("start", "capture", "end", "fault", "stats")
 
 
@@ -198,6 +238,12 @@ def _check_field(tname: str, name: str, typ, value):
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
             raise MessageError(f"{tname}.{name}: expected a list of strings")
         return tuple(value)
+    if typ == "floats":
+        if not isinstance(value, (list, tuple)) or not all(
+                isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value):
+            raise MessageError(f"{tname}.{name}: expected a list of finite numbers")
+        return tuple(float(v) for v in value)
     raise MessageError(f"{tname}.{name}: unsupported field type {typ}")
 
 
@@ -244,6 +290,8 @@ def decode(data: bytes, expect: type | None = None):
             values[f] = _check_field(name, f, kind, v)
     if cls is GameEvent and values["kind"] not in EVENT_KINDS:
         raise MessageError(f"GameEvent.kind {values['kind']!r} is not one of {EVENT_KINDS}")
+    if cls is BeaconRanges and bin(values["heard"]).count("1") != len(values["ranges"]):
+        raise MessageError("BeaconRanges: one range per heard beacon expected")
     if cls is PartitionMsg:
         if not (5 <= values["n"] <= 2001):
             raise MessageError("PartitionMsg.n out of range")

@@ -10,6 +10,12 @@ predicted motion (Eq. 7.2 under its assumed u); each is scored by
 e^{(x2 + zeta1) gamma} + e^{(-x2 + zeta2) gamma}; with zeta1 = 1.1, zeta2 = 0.1, gamma = 6 and the
 evader's lane x2 in [0, 1.07] (Sec. 7.4) only the signs used here keep it in the lane, so the
 first sign is taken as a misprint. V_-hc = inf (the evader cannot reach T_E) is scored as `big`.
+
+Added to Eq. 7.41 (`clearance`, None to drop it): a candidate whose rollout comes within
+l + clearance of the pursuer's predicted path (its broadcast pose and u) is scored `big`. V_-hc
+is a worst-case value -- entering T_E at its rim counts as reached -- and with the printed cost
+alone the evader entered T_E on the rim of the disc the pursuer was about to sweep and collided
+(Monte Carlo of Fig. 7.8: 54 % success without it, 95 % with it; README).
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ class PlannerConfig:
     gamma: float = 6.0
     steps: int = 30
     big: float = 1e4
+    clearance: float | None = 0.15  # m beyond l: closer predicted passes are scored `big`
 
 
 @dataclass(frozen=True)
@@ -95,9 +102,9 @@ def plan_path(x0: np.ndarray, pursuer: Pose | None, u_pursuer: float,
     seqs = np.array(list(itertools.product(cfg.levels, repeat=cfg.segments)))
     d = np.repeat(seqs, cfg.steps // cfg.segments, axis=1)
     ev = _rollout(x0, d, game.ve, re, dt, substeps=2)  # (K, steps + 1, 2)
-    if pursuer is None or vf is None:
-        vs = np.zeros(ev.shape[:2])
-    else:
+    vs = np.zeros(ev.shape[:2])
+    near = np.zeros(len(seqs), dtype=bool)
+    if pursuer is not None:
         poses = [pursuer]
         for _ in range(ev.shape[1] - 1):
             poses.append(pursuer_step(game, poses[-1], u_pursuer, dt))
@@ -106,11 +113,15 @@ def plan_path(x0: np.ndarray, pursuer: Pose | None, u_pursuer: float,
         s = np.sin([p.y3 for p in poses])
         dx1, dx2 = ev[..., 0] - y[:, 0], ev[..., 1] - y[:, 1]
         z = np.stack([dx1 * c - dx2 * s, dx1 * s + dx2 * c], axis=-1)  # to_reduced, Eq. 7.4
-        vs = _v_at(vf, z, cfg.big)
+        if cfg.clearance is not None:
+            near = np.hypot(dx1, dx2).min(axis=1) < game.l + cfg.clearance
+        if vf is not None:
+            vs = _v_at(vf, z, cfg.big)
     x2 = ev[..., 1]
     lane = np.exp((x2 - cfg.zeta1) * cfg.gamma) + np.exp((cfg.zeta2 - x2) * cfg.gamma)
     rate = (vs[:, -1] - vs[:, 0]) / (vs.shape[1] - 1) / dt  # mean of the differences
-    cost = cfg.w[0] * vs[:, -1] + cfg.w[1] * rate + cfg.w[2] * lane.mean(axis=1)
+    cost = (cfg.w[0] * vs[:, -1] + cfg.w[1] * rate + cfg.w[2] * lane.mean(axis=1)
+            + cfg.big * near)
     k = int(np.argmin(cost))
     path = integrate_path(np.asarray(x0, float), d[k], game.ve, re, dt, substeps=2)
     return Plan(seqs[k].astype(float), path, float(cost[k]), float(vs[k, -1]))

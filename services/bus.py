@@ -28,6 +28,12 @@ TOPICS = {
     "event": (M.GameEvent, zenoh.CongestionControl.BLOCK, zenoh.Priority.INTERACTIVE_HIGH, True),
     "drive": (M.DriveCommand, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
     "robot": (M.RobotState, zenoh.CongestionControl.DROP, zenoh.Priority.DATA_HIGH, True),
+    "ranges": (M.BeaconRanges, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
+    "pose": (M.WorldPose, zenoh.CongestionControl.DROP, zenoh.Priority.DATA_HIGH, True),
+    "world": (M.WorldPose, zenoh.CongestionControl.DROP, zenoh.Priority.DATA_HIGH, True),
+    # a fault must arrive: it is what starts the evasion
+    "fault": (M.FaultBroadcast, zenoh.CongestionControl.BLOCK, zenoh.Priority.INTERACTIVE_HIGH,
+              True),
 }
 
 
@@ -59,7 +65,7 @@ class Bus:
     def __init__(self, name: str, game: str, config: dict) -> None:
         self.name, self.game = name, game
         self.session = zenoh.open(session_config(**config))
-        self.stats: dict[str, TopicStats] = {t: TopicStats() for t in TOPICS}
+        self.stats: dict[str, TopicStats] = {}
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._seq: dict[str, int] = {}
         self._last_seq: dict[tuple[str, str], int] = {}
@@ -70,9 +76,17 @@ class Bus:
     def key(self, topic: str) -> str:
         return f"swerve/{self.game}/{topic}"
 
+    @staticmethod
+    def qos(topic: str) -> tuple:
+        """A topic may be scoped ("robot/evader/drive"): its last part names the type and QoS."""
+        base = topic.rsplit("/", 1)[-1]
+        if base not in TOPICS:
+            raise KeyError(f"unknown topic {topic!r}")
+        return TOPICS[base]
+
     def publish(self, topic: str, build) -> object:
         """build(header) -> message; stamps it, encodes it and puts it on the topic."""
-        typ, cc, prio, express = TOPICS[topic]
+        typ, cc, prio, express = self.qos(topic)
         pub = self._pubs.get(topic)
         if pub is None:
             pub = self.session.declare_publisher(self.key(topic), congestion_control=cc,
@@ -82,13 +96,13 @@ class Bus:
         self._seq[topic] = seq
         msg = build(M.stamp(self.name, seq))
         pub.put(M.encode(msg))
-        self.stats[topic].sent += 1
+        self.stats.setdefault(topic, TopicStats()).sent += 1
         return msg
 
     def subscribe(self, topic: str, on_msg) -> None:
         """on_msg(msg) runs on Zenoh's callback thread; keep it short."""
-        typ = TOPICS[topic][0]
-        st = self.stats[topic]
+        typ = self.qos(topic)[0]
+        st = self.stats.setdefault(topic, TopicStats())
 
         def cb(sample: zenoh.Sample) -> None:
             now = time.monotonic()
@@ -132,6 +146,17 @@ class Bus:
     def alive(self, timeout: float = 1.0) -> list[str]:
         replies = self.session.liveliness().get(self.key("alive/*"), timeout=timeout)
         return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok)
+
+    def alive_scoped(self, timeout: float = 1.0) -> list[str]:
+        """Every live service of the game, scoped ones as "robot/evader/irobot"."""
+        replies = self.session.liveliness().get(self.key("**/alive/*"), timeout=timeout)
+        prefix = f"swerve/{self.game}/"
+        out = []
+        for r in replies:
+            if r.ok:
+                scope, _, svc = str(r.ok.key_expr)[len(prefix):].rpartition("alive/")
+                out.append(scope + svc)
+        return sorted(out)
 
     def stats_dict(self) -> dict:
         return {t: {"sent": s.sent, "received": s.received, "dropped": s.dropped,

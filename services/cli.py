@@ -74,9 +74,19 @@ def _build() -> argparse.ArgumentParser:
     run.add_argument("--headless", action="store_true")
     run.add_argument("--out", type=Path)
     run.add_argument("--time-limit", type=_positive(float), default=60.0)
+    run.add_argument("--scenario", choices=("pursuit", "left-turn"), default="pursuit",
+                     help="pursuit: the Sec. 6.5.1 game; left-turn: Ch. 7 on two simulated robots")
+    run.add_argument("--speedup", type=_positive(float), default=1.0,
+                     help="left-turn: robots drive this many times faster (<= 12)")
+    run.add_argument("--turn-x1", type=float, help="left-turn: where the pursuer turns (m); "
+                     "default drawn from --seed in [4.5, 5.35]")
     ex = sub.add_parser("experiment", help="batch experiments (no wall clock)")
     ex.add_argument("name", choices=("left-turn-region",))
     ex.add_argument("--samples", type=_positive(int), default=100)
+    ex.add_argument("--turn", choices=("start", "random"), default="start",
+                    help="start: Fig. 7.8's setup; random: a random turn point + fault broadcast")
+    ex.add_argument("--no-guard", action="store_true",
+                    help="drop the planner's clearance term (Eq. 7.41 as printed)")
     ex.add_argument("--seed", type=int, default=0)
     ex.add_argument("--out", type=Path, required=True)
     la = sub.add_parser("launch", help="start one machine's services of a launch graph")
@@ -84,7 +94,8 @@ def _build() -> argparse.ArgumentParser:
     la.add_argument("--machine", required=True)
     la.add_argument("--out", type=Path)
     svc = sub.add_parser("service", help="run one service process")
-    svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader", "irobot"))
+    svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader", "irobot",
+                                      "world", "lt-evader", "lt-pursuer"))
     svc.add_argument("--config", type=Path, help="service config (JSON); irobot may do without")
     svc.add_argument("--port", help="irobot: serial device path or pyserial URL")
     svc.add_argument("--model", choices=("create", "roomba500", "create2"), help="irobot")
@@ -184,6 +195,18 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"wrote {args.out} ({summary['nodes_touched']} nodes touched, "
                       f"{summary['median_s']:.3f} s)")
+        elif args.cmd == "run" and args.scenario == "left-turn":
+            from .leftturn_run import run_left_turn
+            code, run_dir = run_left_turn(args.seed, args.speedup, args.turn_x1,
+                                          str(args.out) if args.out else None, args.headless)
+            if not (run_dir / "report.json").exists():
+                return code  # not started; the reason is already on stderr
+            rep = json.loads((run_dir / "report.json").read_text())
+            sep = rep["min_separation_m"]
+            print(f"outcome={rep['outcome']} min_separation_m="
+                  f"{'-' if sep is None else f'{sep:.3f}'} maneuver_time_s="
+                  f"{rep['maneuver_time_s']} report={run_dir / 'report.json'}")
+            return code
         elif args.cmd == "run":
             from .launcher import run_game
             if args.time_limit > 3600:
@@ -191,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
             code, run_dir = run_game(tuple(args.x0), args.seed, args.grid, args.case,
                                      args.headless, str(args.out) if args.out else None,
                                      args.time_limit)
+            if not (run_dir / "report.json").exists():
+                return code  # not started; the reason is already on stderr
             rep = json.loads((run_dir / "report.json").read_text())
             print(f"captured={rep['captured']} capture_time_s={rep['capture_time_s']} "
                   f"report={run_dir / 'report.json'}")
@@ -199,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
             from ..sim.leftturn_experiment import run as run_experiment
             if args.samples > 100000:
                 raise UsageError("--samples is at most 100000")
-            res = run_experiment(args.samples, args.seed, args.out)
+            res = run_experiment(args.samples, args.seed, args.out, turn=args.turn,
+                                 guard=not args.no_guard)
             lo, hi = res["ci95"]
             print(f"success_fraction={res['success_fraction']:.3f} (95% CI {lo:.3f}-{hi:.3f}, "
                   f"n={res['samples']}) -> {args.out / 'region.json'}")

@@ -64,6 +64,11 @@ class Supervisor:
         for p in self.procs:
             self._spawn(p)
 
+    def add(self, p: Proc) -> None:
+        """Start one more process under supervision (a later stage of a launch)."""
+        self.procs.append(p)
+        self._spawn(p)
+
     def _spawn(self, p: Proc) -> None:
         fh = open(p.log, "ab")
         p.popen = subprocess.Popen(p.cmd, stdout=fh, stderr=subprocess.STDOUT,
@@ -94,12 +99,14 @@ class Supervisor:
             p.next_start = now + p.backoff
             p.backoff = min(p.backoff * 2, 8.0)
 
-    def stop_all(self, grace: float = 5.0) -> None:
-        for p in self.procs:
+    def stop_all(self, grace: float = 5.0, only: list | None = None) -> None:
+        """SIGTERM, then SIGKILL after `grace`; `only` stops a subset (staged shutdowns)."""
+        procs = self.procs if only is None else only
+        for p in procs:
             if p.popen and p.popen.poll() is None:
                 p.popen.send_signal(signal.SIGTERM)
         end = time.monotonic() + grace
-        for p in self.procs:
+        for p in procs:
             if p.popen:
                 try:
                     p.popen.wait(timeout=max(0.1, end - time.monotonic()))
@@ -111,16 +118,18 @@ class Supervisor:
         return {p.name: p.popen.pid for p in self.procs if p.popen}
 
 
+def service_proc(name: str, service: str, run_dir: Path, game_id: str, bus_cfg: dict,
+                 params: dict) -> Proc:
+    """One config file and one supervised `swerve service` process, logging into run_dir."""
+    cfg_path = run_dir / f"{name}.config.json"
+    cfg_path.write_text(json.dumps({"game": game_id, "bus": bus_cfg, "params": params,
+                                    "out": str(run_dir), "log_name": name}, indent=1))
+    cmd = [sys.executable, "-m", "swerve.services.service", service, "--config", str(cfg_path)]
+    return Proc(name, cmd, run_dir / f"{name}.out")
+
+
 def _service_procs(names, run_dir: Path, game_id: str, bus_cfg: dict, params: dict) -> list:
-    """One config file and one supervised process per service, all in run_dir."""
-    procs = []
-    for name in names:
-        cfg_path = run_dir / f"{name}.config.json"
-        cfg_path.write_text(json.dumps({"game": game_id, "bus": bus_cfg, "params": params,
-                                        "out": str(run_dir)}, indent=1))
-        cmd = [sys.executable, "-m", "swerve.services.service", name, "--config", str(cfg_path)]
-        procs.append(Proc(name, cmd, run_dir / f"{name}.out"))
-    return procs
+    return [service_proc(n, n, run_dir, game_id, bus_cfg, params) for n in names]
 
 
 @dataclass

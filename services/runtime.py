@@ -70,6 +70,32 @@ class Pacer:
         return not stop.is_set()
 
 
+class ScenarioClock:
+    """Scenario time for the Ch. 7 services: 0 until the game's start event, then `speedup`
+    times the wall-clock seconds since it (the robots drive `speedup` times faster, so every
+    distance is the same and every duration shorter). Feed it the `event` topic."""
+
+    def __init__(self, speedup: float = 1.0) -> None:
+        self.speedup = speedup
+        self.t0: float | None = None
+        self.ended = threading.Event()
+        self.end_detail: dict = {}
+
+    @property
+    def started(self) -> bool:
+        return self.t0 is not None
+
+    def now(self) -> float:
+        return 0.0 if self.t0 is None else self.speedup * (time.monotonic() - self.t0)
+
+    def on_event(self, m) -> None:
+        if m.kind == "start" and self.t0 is None:
+            self.t0 = time.monotonic()
+        elif m.kind == "end":
+            self.end_detail = dict(m.detail)
+            self.ended.set()
+
+
 def summary(values: list[float]) -> dict:
     if not values:
         return {"p50": None, "p99": None, "max": None, "n": 0}

@@ -9,18 +9,25 @@ import sys
 from ..common.errors import SwerveError
 from .runtime import load_config, setup_logging, stop_flag
 
-SERVICES = {"plant": "plant", "pursuer": "pursuer", "control-update": "control_update",
-            "evader": "evader", "irobot": "irobot"}
+# service name -> (module, entry function)
+SERVICES = {"plant": ("swerve.services.plant", "run"),
+            "pursuer": ("swerve.services.pursuer", "run"),
+            "control-update": ("swerve.services.control_update", "run"),
+            "evader": ("swerve.services.evader", "run"),
+            "irobot": ("swerve.services.irobot", "run"),
+            "world": ("swerve.sim.robot_world", "run"),
+            "lt-evader": ("swerve.services.leftturn_agents", "run_evader"),
+            "lt-pursuer": ("swerve.services.leftturn_agents", "run_pursuer")}
 
 
 def run_service(name: str, config: str) -> int:
     if name not in SERVICES:
         raise SwerveError(f"unknown service {name!r}; one of {', '.join(SERVICES)}")
     cfg = load_config(config)
-    setup_logging(cfg["out"], name)
+    setup_logging(cfg["out"], cfg.get("log_name", name))
     stop = stop_flag()
-    mod = importlib.import_module(f"swerve.services.{SERVICES[name]}")
-    return mod.run(cfg, stop)
+    module, entry = SERVICES[name]
+    return getattr(importlib.import_module(module), entry)(cfg, stop)
 
 
 def main(argv=None) -> int:

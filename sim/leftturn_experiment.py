@@ -1,8 +1,12 @@
 """`swerve experiment left-turn-region`: Monte Carlo of Fig. 7.7/7.8 with the batch scenario.
 
 Evader starts uniform over Omega (its lane, x1 in [0, 3.5], x2 in [0.1, 1.0], heading along the
-road), the pursuer's turn point uniform in x1 in [4.5, 5.35]; the success fraction with a Wilson
-95 % interval goes to DIR/region.json and the map of outcomes to DIR/region.png.
+road). turn="start" is Fig. 7.8's setup: the pursuer turns (u = -1) from y(t0) and "the evader
+takes evasive action from the start of the game"; turn="random": the pursuer turns at a point
+uniform in x1 in [4.5, 5.35] and the evader learns of it from the fault broadcast, as in the
+real-time run. guard=False drops the planner's clearance term (Eq. 7.41 as printed). The success
+fraction with a Wilson 95 % interval goes to DIR/region.json, the map of outcomes to
+DIR/region.png.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.planner import PlannerConfig
 from .leftturn_sim import Scenario, simulate
 
 OMEGA = ((0.0, 3.5), (0.1, 1.0))
@@ -31,16 +36,20 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def run(samples: int, seed: int, out: Path, progress: bool = True) -> dict:
+def run(samples: int, seed: int, out: Path, progress: bool = True, turn: str = "start",
+        guard: bool = True) -> dict:
     rng = np.random.default_rng(seed)
+    cfg = PlannerConfig() if guard else PlannerConfig(clearance=None)
     rows = []
     t0 = time.monotonic()
     for k in range(samples):
         x1 = rng.uniform(*OMEGA[0])
         x2 = rng.uniform(*OMEGA[1])
-        tx = rng.uniform(*TURN_X1)
-        r = simulate(np.array([x1, x2, np.pi / 2]), Scenario(turn_x1=tx))
-        rows.append({"x1": x1, "x2": x2, "turn_x1": tx, "outcome": r.outcome,
+        tx = rng.uniform(*TURN_X1)  # drawn either way: the same starts for both setups
+        sc = (Scenario(turn_x1=Scenario.pursuer0[0], evade_from_start=True) if turn == "start"
+              else Scenario(turn_x1=tx))
+        r = simulate(np.array([x1, x2, np.pi / 2]), sc, cfg)
+        rows.append({"x1": x1, "x2": x2, "turn_x1": sc.turn_x1, "outcome": r.outcome,
                      "min_separation_m": r.min_separation_m})
         if progress:
             done = (k + 1) / samples
@@ -53,7 +62,7 @@ def run(samples: int, seed: int, out: Path, progress: bool = True) -> dict:
     ok = sum(r["outcome"] == "success" for r in rows)
     lo, hi = wilson(ok, samples)
     res = {"success_fraction": ok / samples, "samples": samples, "ci95": [lo, hi],
-           "seed": seed, "omega": OMEGA, "turn_x1": TURN_X1,
+           "seed": seed, "omega": OMEGA, "turn": turn, "guard": guard,
            "outcomes": {o: sum(r["outcome"] == o for r in rows)
                         for o in ("success", "collision", "left_road", "timeout")},
            "runs": rows}

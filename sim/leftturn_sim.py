@@ -12,16 +12,14 @@ Outcome: collision (|evader - pursuer| <= l), left_road (evader off x2 in [0, 2.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from ..common.evasion import Evasion, LeftTurn, judge, off_course
+from ..common.evasion import Evasion, LeftTurn
+from ..common.road import is_fault, judge
 from ..common.game import Game, Pose, pursuer_step
-from ..common.grid import Grid
-from ..common.leftturn import v_minus_hc
+from ..common.leftturn import scenario_value
 from ..common.planner import PlannerConfig
-from ..common.solvers import ValueFunction
 
 
 
@@ -37,6 +35,7 @@ class Scenario:
     dT: float = 0.5
     plan_every_s: float = 4.0
     t_max: float = 400.0
+    evade_from_start: bool = False  # Fig. 7.8's runs: the evader knows the pursuer from t0
 
 
 @dataclass
@@ -51,12 +50,6 @@ class Result:
     t_fault: float | None = None  # when the pursuer's fault broadcast began
 
 
-@lru_cache(maxsize=4)
-def value_minus_hc(vp: float, ve: float, rp: float, l: float) -> ValueFunction:
-    """V_-hc on the grid the scenario uses (61 nodes over +-6 m; ~1 s to solve)."""
-    return v_minus_hc(Game(vp, ve, rp, l), Grid(61, 6.0))
-
-
 def _drive(x: np.ndarray, d: float, ve: float, re: float, dt: float, n: int = 5) -> np.ndarray:
     for _ in range(n):
         x = x + dt / n * np.array([ve * np.sin(x[2]), ve * np.cos(x[2]), ve * d / re])
@@ -68,7 +61,7 @@ def simulate(evader0: np.ndarray, sc: Scenario = Scenario(),
     """One run on the true states: the evader learns the pursuer's pose once the pursuer is
     off its course (the fault broadcast of Sec. 7.3.2), exactly as the services do."""
     game = Game(sc.vp, sc.ve, sc.rp, sc.l)
-    ev_logic = Evasion(game, value_minus_hc(sc.vp, sc.ve, sc.rp, sc.l), sc.re,
+    ev_logic = Evasion(game, scenario_value(sc.vp, sc.ve, sc.rp, sc.l), sc.re,
                        sc.plan_every_s, cfg)
     script = LeftTurn(sc.turn_x1)
     course = np.array(sc.pursuer0)
@@ -83,7 +76,7 @@ def simulate(evader0: np.ndarray, sc: Scenario = Scenario(),
         y = np.array([pose.y1, pose.y2, pose.y3])
         u = script.u(y, turning)
         turning = u != 0.0
-        if t_fault is None and off_course(y, course):
+        if t_fault is None and (sc.evade_from_start or is_fault(y, course, u)):
             t_fault = t
         d = ev_logic.step(t, x, pose if t_fault is not None else None, u)
         x = _drive(x, d, sc.ve, sc.re, sc.dT)

@@ -110,22 +110,41 @@ def test_lane_value_is_finite_on_the_road_and_leads_to_the_centre():
 
 def test_batch_left_turn_avoids_a_late_turner():
     """Pursuer turning left at x1 = 4.5: driving straight passes within 0.34 m (l = 0.33) from
-    (0.5, 0.8); the planned manoeuvre succeeds with a wider berth."""
+    (0.5, 0.8); the evader, told by the fault broadcast once the turn starts, succeeds with a
+    wider berth."""
     from swerve.sim.leftturn_sim import Scenario, simulate
     r = simulate(np.array([0.5, 0.8, np.pi / 2]), Scenario(turn_x1=4.5))
     assert r.outcome == "success"
     assert r.min_separation_m > 0.45
-    assert r.t_star is not None
+    assert r.t_fault == pytest.approx((5.35 - 4.5) / 0.038, abs=1.0)
+    assert r.t_star is not None and r.t_star > r.t_fault
 
 
-@pytest.mark.parametrize("x1", [2.0, 3.0])
-def test_batch_left_turn_against_an_immediate_turner(x1):
-    """The pursuer turns at once (x1 = 5.35); evader starts far enough along the road avoid it.
-    (Starts at x1 <= 1.5 currently collide; whether that is the dissertation's region B is not
-    yet checked against Fig. 7.8.)"""
+@pytest.mark.parametrize("x1,x2", [(2.0, 0.3), (2.5, 0.53), (3.0, 0.8)])
+def test_region_a_succeeds(x1, x2):
+    """Fig. 7.8's setup (pursuer turns at y(t0), evader evades from t0): starts near the
+    pursuer's turn disc succeed with the printed cost of Eq. 7.41 and with the clearance guard."""
+    from swerve.common.planner import PlannerConfig
     from swerve.sim.leftturn_sim import Scenario, simulate
-    r = simulate(np.array([x1, 0.8, np.pi / 2]), Scenario(turn_x1=5.35))
-    assert r.outcome == "success" and r.min_separation_m > 0.33
+    sc = Scenario(turn_x1=5.35, evade_from_start=True)
+    for cfg in (PlannerConfig(), PlannerConfig(clearance=None)):
+        r = simulate(np.array([x1, x2, np.pi / 2]), sc, cfg)
+        assert r.outcome == "success" and r.min_separation_m > 0.4
+
+
+@pytest.mark.parametrize("x1,x2", [(0.3, 0.53), (0.8, 0.3), (1.2, 0.8)])
+def test_region_b_collides_with_the_printed_cost_and_not_with_the_guard(x1, x2):
+    """Far starts (x1 <= 1.2) meet the turning pursuer where it crosses the lane: with Eq. 7.41
+    as printed the evader enters T_E on the rim the pursuer is about to sweep and collides
+    (this reproduction's region B); rejecting paths predicted to pass within l + 0.15 m of the
+    pursuer succeeds."""
+    from swerve.common.planner import PlannerConfig
+    from swerve.sim.leftturn_sim import Scenario, simulate
+    sc = Scenario(turn_x1=5.35, evade_from_start=True)
+    printed = simulate(np.array([x1, x2, np.pi / 2]), sc, PlannerConfig(clearance=None))
+    assert printed.outcome == "collision" and printed.t_star is not None
+    guarded = simulate(np.array([x1, x2, np.pi / 2]), sc)
+    assert guarded.outcome == "success" and guarded.min_separation_m > 0.4
 
 
 def test_region_experiment_cli(tmp_path):

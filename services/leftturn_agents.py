@@ -1,0 +1,189 @@
+"""The two Ch. 7 agents as services: `lt-evader` (EKF + path generator + sliding-mode tracker,
+Sec. 7.3.2-7.3.4) and `lt-pursuer` (EKF + the left-turn script of Sec. 7.4.2). Each drives its
+own robot through that robot's OI driver service (`robot/<name>/drive`), estimates its own pose
+from its Cricket ranges (`robot/<name>/ranges`) with the EKF of Eq. 7.26-7.39, and broadcasts a
+`fault` with its estimated pose while it is off its steady course (Sec. 7.3.2). The evader takes
+the broadcasting agent as the pursuer and plans against it (dead-reckoning its pose from the
+latest broadcast); the scripted pursuer only counts the evader's broadcasts.
+
+Time is scenario time (runtime.ScenarioClock): robots drive `speedup` times faster and every
+period is `speedup` times shorter, so paths are the same as in real time.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..common import messages as M
+from ..common.ekf import RobotEKF
+from ..common.evasion import Evasion, LeftTurn
+from ..common.game import Game, Pose, pursuer_step
+from ..common.leftturn import scenario_value
+from ..common.planner import plan_path
+from ..common.road import is_fault, off_course, turn_rate_ccw
+from ..sim.cricket import DistanceMap
+from .bus import Bus
+from .runtime import Pacer, ScenarioClock, summary, write_stats
+
+log = logging.getLogger("swerve.leftturn")
+
+
+def load_map(path: str) -> DistanceMap:
+    d = np.load(path)
+    return DistanceMap(d["gx"], d["gy"], d["table"])
+
+
+@dataclass
+class Agent:
+    """What both agents do each tick: EKF predict with the last command, update with every
+    range message since, drive the robot, publish the estimate."""
+
+    name: str
+    bus: Bus
+    clock: ScenarioClock
+    ekf: RobotEKF
+    v: float  # scenario speed (m/s)
+    r: float  # turn radius (m)
+    meas_period: float
+    n_beacons: int
+    pending: list = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    t_last: float = 0.0
+    t_ranges: float = 0.0
+    stale: int = 0
+    ranges_used: int = 0
+    errors: list = field(default_factory=list)
+
+    def on_ranges(self, m: M.BeaconRanges) -> None:
+        with self.lock:
+            self.pending.append(m)
+
+    def estimate(self, t: float, d_prev: float) -> np.ndarray:
+        self.ekf.dT = max(t - self.t_last, 0.0)
+        self.t_last = t
+        self.ekf.predict(d_prev)
+        with self.lock:
+            batch, self.pending = self.pending, []
+        for m in batch:
+            psi = np.full(self.n_beacons, np.nan)
+            idx = [i for i in range(self.n_beacons) if m.heard >> i & 1]
+            if len(idx) != len(m.ranges):
+                continue  # more beacons than the map knows: decode already checked the count
+            psi[idx] = m.ranges
+            self.ranges_used += self.ekf.update(psi)
+            self.t_ranges = max(self.t_ranges, m.t)
+        if t - self.t_ranges > 2.5 * self.meas_period:
+            self.stale += 1  # no ranges lately: the estimate is dead reckoning
+        return self.ekf.x
+
+    def drive(self, d: float, speed: float | None = None) -> None:
+        v = self.v * self.clock.speedup if speed is None else speed
+        self.bus.publish(f"robot/{self.name}/drive", lambda h: M.DriveCommand(
+            h, float(v), float(turn_rate_ccw(v, d, self.r))))
+
+    def publish_pose(self, t: float, x: np.ndarray) -> None:
+        self.bus.publish("pose", lambda h: M.WorldPose(h, self.name, t, *map(float, x), "ekf"))
+
+    def broadcast(self, t: float, x: np.ndarray, u: float) -> None:
+        self.bus.publish("fault", lambda h: M.FaultBroadcast(h, self.name, t, *map(float, x),
+                                                             float(u)))
+
+
+def _setup(cfg: dict, name: str, v: float, r: float) -> tuple[Agent, Pacer, np.ndarray]:
+    p = cfg["params"]
+    clock = ScenarioClock(float(p.get("speedup", 1.0)))
+    hmap = load_map(p["cricket_map"])
+    ekf = RobotEKF(v, r, float(p["dT"]), hmap)
+    start = np.asarray(p["start"][name], dtype=float)
+    ekf.init(start, std=(0.02, 0.02, 0.03))  # both start from known poses (Sec. 7.4.2)
+    bus = Bus(f"lt-{name}", cfg["game"], cfg["bus"])
+    agent = Agent(name, bus, clock, ekf, v, r, float(p["meas_period"]), hmap.table.shape[0])
+    bus.subscribe("event", clock.on_event)
+    bus.subscribe(f"robot/{name}/ranges", agent.on_ranges)
+    return agent, Pacer(float(p["dT"]) / clock.speedup), start
+
+
+def _finish(cfg: dict, agent: Agent, pacer: Pacer, extra: dict) -> None:
+    agent.drive(0.0, speed=0.0)
+    write_stats(cfg["out"], f"lt-{agent.name}", {
+        "tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
+        "stale_ranges": agent.stale, "ranges_used": agent.ranges_used,
+        "ekf_rejected": agent.ekf.rejected, "messages": agent.bus.stats_dict(),
+        "latency_ms": agent.bus.latency_summary(), **extra})
+    agent.bus.close()
+
+
+def run_evader(cfg: dict, stop: threading.Event) -> int:
+    p = cfg["params"]
+    game = Game(p["vp"], p["ve"], p["rp"], p["l"])
+    vf = scenario_value(game.vp, game.ve, game.r, game.l)
+    agent, pacer, start = _setup(cfg, "evader", game.ve, float(p["re"]))
+    far = Pose(start[0] + 4.0, start[1] + 1.0, -np.pi / 2)
+    plan_path(start, far, -1.0, vf, game, agent.r)  # warm-up before the game starts
+    evasion = Evasion(game, vf, agent.r, float(p["plan_every_s"]))
+    latest: dict = {}
+    faults_heard = {"n": 0}
+
+    def on_fault(m: M.FaultBroadcast) -> None:
+        if m.robot != "evader":
+            latest["m"] = m
+            faults_heard["n"] += 1
+    agent.bus.subscribe("fault", on_fault)
+    d = 0.0
+    broadcasts = 0
+    try:
+        while pacer.wait(stop) and not agent.clock.ended.is_set():
+            if not agent.clock.started:
+                continue
+            t = agent.clock.now()
+            x = agent.estimate(t, d)
+            m = latest.get("m")
+            pursuer = None
+            if m is not None:  # dead-reckon the broadcast pose to now under its u
+                pursuer = pursuer_step(game, Pose(m.x1, m.x2, m.x3), m.u, max(t - m.t, 0.0))
+            d = evasion.step(t, x, pursuer, m.u if m is not None else 0.0)
+            agent.drive(d)
+            agent.publish_pose(t, x)
+            if off_course(x, start, max_heading=0.3, max_offset=0.25):  # swerving is its job
+                agent.broadcast(t, x, d)
+                broadcasts += 1
+    finally:
+        _finish(cfg, agent, pacer, {
+            "plan_ms": summary(evasion.plan_ms), "plans_against_pursuer": evasion.planned_against,
+            "t_star": evasion.t_star, "faults_heard": faults_heard["n"],
+            "broadcasts": broadcasts})
+    return 0
+
+
+def run_pursuer(cfg: dict, stop: threading.Event) -> int:
+    p = cfg["params"]
+    agent, pacer, start = _setup(cfg, "pursuer", float(p["vp"]), float(p["rp"]))
+    script = LeftTurn(float(p["turn_x1"]))
+    heard = {"n": 0}
+    agent.bus.subscribe("fault", lambda m: heard.__setitem__("n", heard["n"] + 1)
+                        if m.robot != "pursuer" else None)
+    u = 0.0
+    broadcasts = 0
+    t_turn = None
+    try:
+        while pacer.wait(stop) and not agent.clock.ended.is_set():
+            if not agent.clock.started:
+                continue
+            t = agent.clock.now()
+            y = agent.estimate(t, u)
+            u = script.u(y, u != 0.0)
+            if u != 0.0 and t_turn is None:
+                t_turn = t
+            agent.drive(u)
+            agent.publish_pose(t, y)
+            if is_fault(y, start, u):
+                agent.broadcast(t, y, u)
+                broadcasts += 1
+    finally:
+        _finish(cfg, agent, pacer, {"broadcasts": broadcasts, "t_turn": t_turn,
+                                    "faults_heard": heard["n"]})
+    return 0

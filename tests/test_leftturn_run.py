@@ -1,0 +1,54 @@
+"""`swerve run --scenario left-turn` end to end: two OI simulators on their own ptys, the real
+driver service on each, the evader's and the pursuer's agents, all separate processes on a
+loopback Zenoh router."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+
+def _swerve(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "swerve.services.cli", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_left_turn_on_two_simulated_robots(tmp_path):
+    out = tmp_path / "run"
+    p = _swerve("run", "--scenario", "left-turn", "--speedup", "8", "--turn-x1", "4.8",
+                "--seed", "3", "--headless", "--out", str(out))
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["outcome"] == "success", rep
+    assert rep["min_separation_m"] > 0.4  # l = 0.33; the batch run of this case passes at 0.49
+    assert 100 < rep["maneuver_time_s"] < 140
+    # the pursuer broadcast its fault once it began to turn, (5.35 - 4.8) / 0.038 = 14.5 s
+    assert rep["t_fault_s"] == pytest.approx(14.5, abs=3.0)
+    assert rep["t_star_s"] > rep["t_fault_s"] and rep["plans_against_pursuer"] > 0
+    assert rep["plan_ms"]["n"] > 10 and rep["plan_ms"]["p50"] < 50
+    for r in ("evader", "pursuer"):
+        drv = rep["drivers"][r]
+        assert drv["frames"] > 500 and drv["bytes_dropped"] == 0 and drv["bad_checksum"] == 0
+        assert drv["faults"] == [] and drv["reconnects"] == 0
+        assert rep["ekf_error_m"][r]["p50"] < 0.05
+    assert rep["failed"] == [] and not any(rep["restarts"].values())
+    assert (out / "trajectory.png").stat().st_size > 20_000
+    tr = np.load(out / "trajectories.npz")
+    # the evader really drove through its driver: from its start along its lane
+    e = tr["true_evader"]
+    assert e[0, 1] == pytest.approx(0.46, abs=0.02) and e[-1, 1] > 3.5
+    assert (e[:, 2] > 0.0).all() and (e[:, 2] < 1.07).all()
+    # the robots were left stopped in Passive by their drivers
+    for r in ("evader", "pursuer"):
+        world = json.loads((out / f"world-{r}.json").read_text())
+        assert world["final_mode"] == 1 and world["final_wheels_mm_s"] == [0, 0]
+        assert "Traceback" not in (out / f"irobot-{r}.log").read_text()
+
+
+@pytest.mark.parametrize("args,msg", [(["--speedup", "50"], "--speedup"),
+                                      (["--turn-x1", "9"], "--turn-x1")])
+def test_left_turn_bad_input(tmp_path, args, msg):
+    p = _swerve("run", "--scenario", "left-turn", "--out", str(tmp_path), *args, timeout=60)
+    assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr
