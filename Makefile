@@ -24,6 +24,7 @@ bench: $(STAMP)
 	mkdir -p tests/bench/out
 	$(BIN)/python tests/bench/bench_update.py
 	$(BIN)/python tests/bench/bench_fig510.py 51
+	$(BIN)/python tests/bench/bench_fig511.py
 	$(BIN)/python tests/bench/bench_lambda.py 51 101
 	$(BIN)/python tests/bench/bench_bus.py
 	$(BIN)/python tests/bench/bench_timing.py
