@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .game import Game, Pose, to_reduced
-from .road import ROAD_X2
 from .planner import PlannerConfig, plan_path
+from .road import ROAD_X2
 from .solvers import ValueFunction
 from .tracking import Path, sliding_mode_d
 

@@ -23,7 +23,7 @@ import numpy as np
 from ..common import messages as M
 from ..common.errors import SwerveError
 from ..common.game import Game, Pose, from_reduced, pursuer_step
-from .runtime import summary
+from .runtime import read_stats, summary
 
 SERVICES = ("plant", "pursuer", "control-update", "evader")
 EXIT_OK, EXIT_USAGE, EXIT_SERVICE_FAILED, EXIT_NOT_READY = 0, 2, 3, 4
@@ -98,6 +98,14 @@ class Supervisor:
             p.popen = None
             p.next_start = now + p.backoff
             p.backoff = min(p.backoff * 2, 8.0)
+
+    def wait_exit(self, procs: list, timeout: float = 10.0) -> None:
+        """After the end event: let `procs` finish on their own (exit 0 = done, not a crash)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not all(
+                p.popen is None or p.popen.poll() is not None for p in procs):
+            self.poll(True)
+            time.sleep(0.1)
 
     def stop_all(self, grace: float = 5.0, only: list | None = None) -> None:
         """SIGTERM, then SIGKILL after `grace`; `only` stops a subset (staged shutdowns)."""
@@ -225,11 +233,7 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
             rec.ended.wait(0.1)
         if not rec.ended.is_set():
             bus.publish("event", lambda h: M.GameEvent(h, "end", {"by": "launcher"}))
-        end = time.monotonic() + 10.0
-        while time.monotonic() < end and not all(
-                p.popen is None or p.popen.poll() is not None for p in procs):
-            sup.poll(True)
-            time.sleep(0.1)
+        sup.wait_exit(procs)
         if not headless:
             print()
     finally:
@@ -265,15 +269,8 @@ def _status(rec: Recorder) -> None:
     sys.stdout.flush()
 
 
-def _load(run_dir: Path, name: str) -> dict:
-    try:
-        return json.loads((run_dir / f"{name}.json").read_text())
-    except (OSError, ValueError):
-        return {}
-
-
 def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor) -> dict:
-    st = {n: _load(run_dir, n) for n in (*SERVICES, "launcher")}
+    st = {n: read_stats(run_dir, n) for n in (*SERVICES, "launcher")}
     plant = st["plant"]
     topics: dict[str, dict] = {}
     latency: dict[str, dict] = {}

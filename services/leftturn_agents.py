@@ -19,13 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..common import messages as M
+from ..common.distance_map import DistanceMap
 from ..common.ekf import RobotEKF
 from ..common.evasion import Evasion, LeftTurn
 from ..common.game import Game, Pose, pursuer_step
 from ..common.leftturn import scenario_value
 from ..common.planner import plan_path
 from ..common.road import is_fault, off_course, turn_rate_ccw
-from ..sim.cricket import DistanceMap
 from .bus import Bus
 from .runtime import Pacer, ScenarioClock, summary, write_stats
 

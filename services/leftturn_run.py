@@ -28,7 +28,7 @@ from ..common.road import EVADER_LANE, ROAD_X2, judge
 from ..sim.cricket import CricketSystem
 from .launcher import (EXIT_NOT_READY, EXIT_OK, EXIT_SERVICE_FAILED, LaunchError, Supervisor,
                        free_port, service_proc)
-from .runtime import summary
+from .runtime import read_stats, summary
 
 ROBOTS = ("evader", "pursuer")
 TURN_X1 = (4.5, 5.35)  # the pursuer's random turn point (as the Monte Carlo)
@@ -183,13 +183,11 @@ def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = N
                 break
             time.sleep(0.02)
         wall_s = time.monotonic() - wall0
+        if outcome is None:
+            outcome = "interrupted"  # SIGINT/SIGTERM before the maneuver was decided
         bus.publish("event", lambda h: M.GameEvent(h, "end", {"by": "referee",
                                                               "outcome": str(outcome)}))
-        end = time.monotonic() + 10.0
-        while time.monotonic() < end and not all(
-                pr.popen is None or pr.popen.poll() is not None for pr in agents):
-            sup.poll(True)
-            time.sleep(0.1)
+        sup.wait_exit(agents)
         if not headless:
             print()
     finally:
@@ -216,13 +214,6 @@ def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = N
     return (EXIT_SERVICE_FAILED if sup.failed else EXIT_OK), run_dir
 
 
-def _load(run_dir: Path, name: str) -> dict:
-    try:
-        return json.loads((run_dir / f"{name}.json").read_text())
-    except (OSError, ValueError):
-        return {}
-
-
 def _ekf_error(truth: list, est: list) -> dict:
     """|estimate - truth| at each estimate, truth interpolated in scenario time."""
     if len(truth) < 2 or not est:
@@ -235,10 +226,10 @@ def _ekf_error(truth: list, est: list) -> dict:
 
 def build_report(run_dir: Path, ref: Referee, p: dict, sup: Supervisor, outcome: str | None,
                  t_end: float | None, min_sep: float, wall_s: float) -> dict:
-    ev, pu = _load(run_dir, "lt-evader"), _load(run_dir, "lt-pursuer")
+    ev, pu = read_stats(run_dir, "lt-evader"), read_stats(run_dir, "lt-pursuer")
     drivers = {}
     for r in ROBOTS:
-        st = _load(run_dir, f"irobot-{r}")
+        st = read_stats(run_dir, f"irobot-{r}")
         stream = st.get("stream") or {}
         drivers[r] = {"frames": stream.get("frames"), "bytes_dropped": stream.get("bytes_dropped"),
                       "bad_checksum": stream.get("bad_checksum"),
@@ -249,7 +240,7 @@ def build_report(run_dir: Path, ref: Referee, p: dict, sup: Supervisor, outcome:
         err = {r: _ekf_error(ref.truth[r], ref.est[r]) for r in ROBOTS}
     first_fault = next((t for who, t, *_ in faults if who == "pursuer"), None)
     return {
-        "outcome": outcome or "timeout",
+        "outcome": outcome,  # success | collision | left_road | timeout | interrupted
         "min_separation_m": None if not math.isfinite(min_sep) else min_sep,
         "maneuver_time_s": t_end if outcome == "success" else None,
         "plan_ms": ev.get("plan_ms", summary([])),
@@ -259,7 +250,7 @@ def build_report(run_dir: Path, ref: Referee, p: dict, sup: Supervisor, outcome:
         "plans_against_pursuer": ev.get("plans_against_pursuer"),
         "ekf_error_m": err,
         "tick_misses": {"lt-evader": ev.get("tick_misses"), "lt-pursuer": pu.get("tick_misses"),
-                        **{f"world-{r}": _load(run_dir, f"world-{r}").get("tick_misses")
+                        **{f"world-{r}": read_stats(run_dir, f"world-{r}").get("tick_misses")
                            for r in ROBOTS}},
         "stale_ranges": {"lt-evader": ev.get("stale_ranges"), "lt-pursuer": pu.get("stale_ranges")},
         "wall_s": wall_s,

@@ -111,6 +111,14 @@ def write_stats(out: str | Path, name: str, stats: dict) -> None:
     tmp.replace(p)
 
 
+def read_stats(out: str | Path, name: str) -> dict:
+    """A service's stats file, {} if it left none (it crashed, or never started)."""
+    try:
+        return json.loads((Path(out) / f"{name}.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 def setup_logging(out: str | Path, name: str) -> logging.Logger:
     logging.basicConfig(filename=str(Path(out) / f"{name}.log"), level=logging.INFO,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")

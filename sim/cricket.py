@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..common.distance_map import DistanceMap
+
 ROOM_X, ROOM_Y = 5.79, 3.66  # x1 along the 19 ft wall, x2 along the 12 ft wall (m)
 CEILING = 2.4
 
@@ -57,21 +59,3 @@ class CricketSystem:
                     heard = np.isfinite(m).mean(axis=0) > 0.5
                     table[heard, i, j] = np.nanmean(m[:, heard], axis=0)
         return DistanceMap(gx, gy, table)
-
-
-@dataclass(frozen=True)
-class DistanceMap:
-    """h_i(x): bilinear interpolation of the calibration table; NaN outside a beacon's region."""
-
-    gx: np.ndarray
-    gy: np.ndarray
-    table: np.ndarray  # (beacons, nx, ny)
-
-    def __call__(self, x: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
-        fx = np.clip((x[0] - self.gx[0]) / (self.gx[1] - self.gx[0]), 0, len(self.gx) - 1.000001)
-        fy = np.clip((x[1] - self.gy[0]) / (self.gy[1] - self.gy[0]), 0, len(self.gy) - 1.000001)
-        i, j = int(fx), int(fy)
-        s, t = fx - i, fy - j
-        T = self.table if which is None else self.table[which]
-        return ((1 - s) * (1 - t) * T[:, i, j] + s * (1 - t) * T[:, i + 1, j]
-                + (1 - s) * t * T[:, i, j + 1] + s * t * T[:, i + 1, j + 1])
