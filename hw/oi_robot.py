@@ -73,8 +73,11 @@ class Robot:
 
     # ------------------------------------------------------------------ modes
     def start(self) -> None:
-        self.link.write(C.start())
-        time.sleep(0.03)
+        # a host that died may have left the robot streaming: pause the stream and drop what
+        # is buffered, or the first query's reply is read out of stream frames
+        self.link.write(C.start() + C.pause_resume(False))
+        time.sleep(0.05)
+        self.link.flush_input()
         if not self._dog.is_alive():
             self._dog.start()
 

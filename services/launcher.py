@@ -75,12 +75,15 @@ class Supervisor:
                                    stdin=subprocess.DEVNULL, start_new_session=True)
         fh.close()
 
-    def poll(self, game_over: bool) -> None:
+    def poll(self, game_over: bool) -> bool:
+        """Restart what died; True when a process was (re)started."""
         now = time.monotonic()
+        started = False
         for p in self.procs:
             if p.popen is None:
                 if now >= p.next_start:
                     self._spawn(p)
+                    started = True
                 continue
             rc = p.popen.poll()
             if rc is None:
@@ -98,6 +101,7 @@ class Supervisor:
             p.popen = None
             p.next_start = now + p.backoff
             p.backoff = min(p.backoff * 2, 8.0)
+        return started
 
     def wait_exit(self, procs: list, timeout: float = 10.0) -> None:
         """After the end event: let `procs` finish on their own (exit 0 = done, not a crash)."""

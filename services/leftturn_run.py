@@ -154,11 +154,13 @@ def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = N
             print(f"ready: {', '.join(sorted(need))}; turn at y1 = {p['turn_x1']:.2f} m, "
                   f"speedup {speedup:g}", flush=True)
         bus.publish("event", lambda h: M.GameEvent(h, "start", {"params": p}))
+        (run_dir / "pids.json").write_text(json.dumps(sup.pids()))  # for fault injection
         wall0 = time.monotonic()
         last_t = -1.0
         last_status = 0.0
         while not stop.is_set():
-            sup.poll(False)
+            if sup.poll(False):
+                (run_dir / "pids.json").write_text(json.dumps(sup.pids()))
             lt = ref.latest()
             if lt is not None:
                 (te, *e), (tp, *y) = lt
@@ -231,7 +233,11 @@ def build_report(run_dir: Path, ref: Referee, p: dict, sup: Supervisor, outcome:
     for r in ROBOTS:
         st = read_stats(run_dir, f"irobot-{r}")
         stream = st.get("stream") or {}
+        # the driver's counts are its last incarnation's (see restarts); the simulator's count
+        # is every frame the robot sent
         drivers[r] = {"frames": stream.get("frames"), "bytes_dropped": stream.get("bytes_dropped"),
+                      "sim_frames_sent": read_stats(run_dir, f"world-{r}").get("sim", {}).get(
+                          "frames"),
                       "bad_checksum": stream.get("bad_checksum"),
                       "reconnects": st.get("reconnects"), "watchdog_stops": st.get("watchdog_stops"),
                       "faults": st.get("faults"), "rejected": st.get("rejected")}

@@ -47,6 +47,36 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
         assert "Traceback" not in (out / f"irobot-{r}.log").read_text()
 
 
+def test_left_turn_survives_a_killed_driver(tmp_path):
+    """SIGKILL the evader's OI driver mid-maneuver: the robot keeps its last wheel speeds (as a
+    real one would), the supervisor restarts the driver, which must take over the robot it finds
+    in Safe mode and streaming at the first attempt; the maneuver is still decided."""
+    import os
+    import signal
+    import time
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "swerve.services.cli", "run", "--scenario",
+                          "left-turn", "--speedup", "8", "--turn-x1", "4.8", "--seed", "4",
+                          "--headless", "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 120
+        while not (out / "pids.json").exists() and time.monotonic() < end:
+            time.sleep(0.1)
+        assert (out / "pids.json").exists(), "the run never started"
+        time.sleep(4.0)  # ~30 s into the scenario, before the pursuer's turn is broadcast
+        os.kill(json.loads((out / "pids.json").read_text())["irobot-evader"], signal.SIGKILL)
+        stdout, stderr = p.communicate(timeout=240)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, stdout[-2000:] + stderr[-2000:]
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["restarts"]["irobot-evader"] == 1 and rep["failed"] == []
+    assert rep["outcome"] in ("success", "collision", "left_road")
+    assert rep["drivers"]["evader"]["frames"] > 100  # the restarted driver streamed
+
+
 @pytest.mark.parametrize("args,msg", [(["--speedup", "50"], "--speedup"),
                                       (["--turn-x1", "9"], "--turn-x1")])
 def test_left_turn_bad_input(tmp_path, args, msg):

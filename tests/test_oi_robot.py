@@ -119,6 +119,33 @@ def test_reconnect_after_port_closes_and_reopens():
         sim.stop()
 
 
+def test_start_on_a_robot_left_streaming_by_a_dead_host():
+    """A driver killed with -9 leaves the robot in Safe, driving, streaming; the next driver
+    must still read its mode and take over (the supervisor restarts drivers)."""
+    import serial
+
+    from swerve.hw import oi_commands as C
+    from swerve.hw.oi_packets import Model
+    sim = RobotSim("create2").start()
+    dead = serial.serial_for_url(sim.port, baudrate=115200, timeout=0.1)
+    dead.write(C.start() + C.safe() + C.drive_direct(100, 100)
+               + C.stream(Model.CREATE2, [7, 35, 43, 44]))
+    dead.close()
+    assert wait_until(lambda: sim.state.streaming and sim.state.v_left == 100)
+    time.sleep(0.1)  # frames pile up on the line
+    r = Robot(sim.port, "create2")
+    try:
+        r.start()
+        r.set_mode("safe")
+        r.stream()
+        assert wait_until(lambda: r.stream_stats.frames > 5)
+        r.drive_direct(0, 0)
+        assert wait_until(lambda: sim.state.v_left == 0)
+    finally:
+        r.close()
+        sim.stop()
+
+
 def test_close_leaves_robot_stopped_in_passive():
     sim = RobotSim("create2").start()
     r = Robot(sim.port, "create2", watchdog_s=5.0)
