@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(BIN)/python tests/bench/bench_bus.py
 	$(BIN)/python tests/bench/bench_timing.py
 	$(BIN)/python tests/bench/bench_oi.py
+	$(BIN)/python tests/bench/bench_leftturn.py
 
 clean:
 	rm -rf $(VENV) runs tests/bench/out

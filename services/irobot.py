@@ -77,6 +77,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
             "faults": faults, "rejected": rejected, "watchdog_stops": robot.watchdog_stops,
             "stream": vars(robot.stream_stats) if robot.stream_stats else None,
             "reconnects": robot.link.reconnects, "messages": bus.stats_dict(),
+            "latency_ms": bus.latency_summary(),
             "state_jitter_ms": summary(pacer.jitter_ms)})
         bus.close()
     return 0

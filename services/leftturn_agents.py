@@ -24,7 +24,7 @@ from ..common.ekf import RobotEKF
 from ..common.evasion import Evasion, LeftTurn
 from ..common.game import Game, Pose, pursuer_step
 from ..common.leftturn import scenario_value
-from ..common.planner import plan_path
+from ..common.planner import PlannerConfig, plan_path
 from ..common.road import is_fault, off_course, turn_rate_ccw
 from .bus import Bus
 from .runtime import Pacer, ScenarioClock, summary, write_stats
@@ -124,7 +124,8 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
     agent, pacer, start = _setup(cfg, "evader", game.ve, float(p["re"]))
     far = Pose(start[0] + 4.0, start[1] + 1.0, -np.pi / 2)
     plan_path(start, far, -1.0, vf, game, agent.r)  # warm-up before the game starts
-    evasion = Evasion(game, vf, agent.r, float(p["plan_every_s"]))
+    evasion = Evasion(game, vf, agent.r, float(p["plan_every_s"]),
+                      PlannerConfig(clearance=float(p["clearance"])))
     latest: dict = {}
     faults_heard = {"n": 0}
 

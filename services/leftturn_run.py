@@ -46,6 +46,8 @@ def scenario_params(seed: int, speedup: float, turn_x1: float | None) -> dict:
     return {"ve": 0.038, "vp": 0.038, "re": 1.0, "rp": 3.0, "l": 0.33, "dT": 0.5,
             "plan_every_s": 4.0, "meas_period": 0.5, "t_max": 400.0, "turn_x1": tx,
             "speedup": float(speedup), "seed": seed,
+            # beyond l: the batch's 0.15 m (true states) plus what the EKFs and the tracker miss
+            "clearance": 0.25,
             "start": {"evader": [0.46, 0.53, math.pi / 2], "pursuer": [5.35, 1.58, -math.pi / 2]}}
 
 

@@ -1,0 +1,51 @@
+"""The left turn in real time (`swerve run --scenario left-turn`) N times: outcome, separation,
+plan time, the agents' tick jitter and misses, and the drive-command latency from the evader's
+agent to its OI driver over the bus. `bench_leftturn.py [RUNS] [SPEEDUP]` (default 3 runs at
+speedup 8, turn points from seeds 1..RUNS). Writes tests/bench/out/leftturn.json.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from swerve.services.leftturn_run import run_left_turn
+from swerve.services.runtime import read_stats
+
+OUT = Path(__file__).parent / "out"
+
+
+def main() -> int:
+    runs = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+    speedup = float(sys.argv[2]) if len(sys.argv) > 2 else 8.0
+    rows = []
+    for seed in range(1, runs + 1):
+        with tempfile.TemporaryDirectory() as tmp:
+            code, run_dir = run_left_turn(seed=seed, speedup=speedup, out=tmp, headless=True)
+            rep = json.loads((run_dir / "report.json").read_text())
+            ev = read_stats(run_dir, "lt-evader")
+            drv = read_stats(run_dir, "irobot-evader")
+        lat = drv.get("latency_ms", {}).get("drive", {})
+        row = {"seed": seed, "exit": code, "turn_x1": rep["params"]["turn_x1"],
+               "outcome": rep["outcome"], "min_separation_m": rep["min_separation_m"],
+               "plan_ms_p50": rep["plan_ms"]["p50"], "plan_ms_max": rep["plan_ms"]["max"],
+               "tick_jitter_ms_p99": ev.get("tick_jitter_ms", {}).get("p99"),
+               "tick_misses": rep["tick_misses"], "stale_ranges": rep["stale_ranges"],
+               "drive_latency_ms_p50": lat.get("p50"), "drive_latency_ms_p99": lat.get("p99"),
+               "wall_s": rep["wall_s"]}
+        rows.append(row)
+        print(f"seed {seed}: turn {row['turn_x1']:.2f} m -> {row['outcome']:9s} "
+              f"sep {row['min_separation_m']:.3f} m  plan p50 {row['plan_ms_p50']:.2f} ms "
+              f"max {row['plan_ms_max']:.2f}  tick p99 {row['tick_jitter_ms_p99']:.3f} ms  "
+              f"drive latency p50 {row['drive_latency_ms_p50']:.2f} p99 "
+              f"{row['drive_latency_ms_p99']:.2f} ms  misses {sum(row['tick_misses'].values())}"
+              f"  wall {row['wall_s']:.1f} s", flush=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "leftturn.json").write_text(json.dumps({"speedup": speedup, "runs": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
