@@ -99,6 +99,13 @@ class Bus:
         self.stats.setdefault(topic, TopicStats()).sent += 1
         return msg
 
+    def publish_stats(self, name: str, stats: dict) -> None:
+        """A service's final stats as a `stats` event (what a launcher on another machine
+        reports); JSON-clean so numpy numbers travel as plain ones."""
+        clean = json.loads(json.dumps(stats, default=float))
+        self.publish("event", lambda h: M.GameEvent(h, "stats", {"name": name, "stats": clean}))
+        time.sleep(0.05)  # let it leave before the session closes
+
     def subscribe(self, topic: str, on_msg) -> None:
         """on_msg(msg) runs on Zenoh's callback thread; keep it short."""
         typ = self.qos(topic)[0]

@@ -73,11 +73,13 @@ def run(cfg: dict, stop: threading.Event) -> int:
         fault("link_lost", {"error": str(exc)})
     finally:
         robot.close()
-        write_stats(cfg["out"], f"irobot-{name}", {
+        stats = {
             "faults": faults, "rejected": rejected, "watchdog_stops": robot.watchdog_stops,
             "stream": vars(robot.stream_stats) if robot.stream_stats else None,
             "reconnects": robot.link.reconnects, "messages": bus.stats_dict(),
             "latency_ms": bus.latency_summary(),
-            "state_jitter_ms": summary(pacer.jitter_ms)})
+            "state_jitter_ms": summary(pacer.jitter_ms)}
+        write_stats(cfg["out"], f"irobot-{name}", stats)
+        bus.publish_stats(f"irobot-{name}", stats)
         bus.close()
     return 0

@@ -371,6 +371,7 @@ class Graph:
     params: dict
     machines: dict  # name -> {"listen": [...], "connect": [...]}
     nodes: list  # [{"name", "machine", "inputs", "outputs"}]
+    scenario: str = "pursuit"  # or "left-turn" (services/leftturn_run)
 
     def nodes_on(self, machine: str) -> list[str]:
         return [n["name"] for n in self.nodes if n["machine"] == machine]
@@ -388,23 +389,50 @@ def load_graph(path: str | Path) -> Graph:
         nodes = raw["nodes"]
         g = Graph(str(game["id"]), str(game["start_on"]), dict(game.get("params", {})),
                   {k: {"listen": list(v.get("listen", [])), "connect": list(v.get("connect", []))}
-                   for k, v in machines.items()}, list(nodes))
+                   for k, v in machines.items()}, list(nodes),
+                  str(game.get("scenario", "pursuit")))
     except (KeyError, TypeError, AttributeError) as exc:
         raise LaunchError(f"launch graph {path}: missing or malformed {exc}") from None
     if g.start_on not in g.machines:
         raise LaunchError(f"launch graph {path}: start_on {g.start_on!r} is not a machine")
-    names = [n.get("name") for n in g.nodes]
     for n in g.nodes:
-        if n.get("name") not in SERVICES:
-            raise LaunchError(f"launch graph {path}: unknown node {n.get('name')!r}")
         if n.get("machine") not in g.machines:
-            raise LaunchError(f"launch graph {path}: node {n['name']} on unknown machine "
+            raise LaunchError(f"launch graph {path}: node {n.get('name')} on unknown machine "
                               f"{n.get('machine')!r}")
+    if g.scenario == "left-turn":
+        from .leftturn_run import check_graph, scenario_params
+        check_graph(g.nodes, path)
+        scenario_params(int(g.params.get("seed", 0)), float(g.params.get("speedup", 1.0)),
+                        g.params.get("turn_x1"))
+        return g
+    if g.scenario != "pursuit":
+        raise LaunchError(f"launch graph {path}: scenario must be pursuit or left-turn, "
+                          f"got {g.scenario!r}")
+    names = [n.get("name") for n in g.nodes]
+    for n in names:
+        if n not in SERVICES:
+            raise LaunchError(f"launch graph {path}: unknown node {n!r}")
     if sorted(names) != sorted(SERVICES):
         raise LaunchError(f"launch graph {path}: needs each of {', '.join(SERVICES)} once")
     Game(g.params.get("vp", 2.0), g.params.get("ve", 1.0), g.params.get("r", 1.0),
          g.params.get("l", 0.75))
     return g
+
+
+def print_peers(bus, machine: str) -> None:
+    """`<machine>: sees <service>` / `lost <service>` as the game's services come and go."""
+    seen: set[str] = set()
+
+    def on_alive(svc: str, alive: bool) -> None:
+        if svc.startswith("launch-"):
+            return
+        if alive and svc not in seen:
+            seen.add(svc)
+            print(f"{machine}: sees {svc}", flush=True)
+        elif not alive and svc in seen:
+            seen.discard(svc)
+            print(f"{machine}: lost {svc}", flush=True)
+    bus.watch_alive(on_alive)
 
 
 def run_launch(graph_path: str, machine: str, out: str | None = None,
@@ -423,31 +451,24 @@ def run_launch(graph_path: str, machine: str, out: str | None = None,
         raise LaunchError(f"machine {machine} has no listen endpoint")
     run_dir = Path(out) if out else Path("runs") / f"{machine}-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir.mkdir(parents=True, exist_ok=True)
-    router = zenoh.open(session_config(mode="router", listen=m["listen"], connect=m["connect"]))
+    router_cfg = session_config(mode="router", listen=m["listen"], connect=m["connect"])
     local = [e.replace("0.0.0.0", "127.0.0.1") for e in m["listen"]]
     bus_cfg = {"mode": "client", "connect": local[:1]}
+    if g.scenario == "left-turn":
+        from .leftturn_run import launch_left_turn
+        return launch_left_turn(g, machine, run_dir, router_cfg, bus_cfg, ready_timeout)
+    router = zenoh.open(router_cfg)
     p = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, **g.params}
     procs = _service_procs(g.nodes_on(machine), run_dir, g.game, bus_cfg, p)
     sup = Supervisor(procs)
     stop = threading.Event()
     ended = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    seen: set[str] = set()
     bus = None
     try:
         sup.start_all()
         bus = Bus(f"launch-{machine}", g.game, bus_cfg)
-
-        def on_alive(svc: str, alive: bool) -> None:
-            if svc.startswith("launch-"):
-                return
-            if alive and svc not in seen:
-                seen.add(svc)
-                print(f"{machine}: sees {svc}", flush=True)
-            elif not alive and svc in seen:
-                seen.discard(svc)
-                print(f"{machine}: lost {svc}", flush=True)
-        bus.watch_alive(on_alive)
+        print_peers(bus, machine)
         bus.subscribe("event", lambda ev: ended.set() if ev.kind == "end" else None)
         started = machine != g.start_on
         deadline = time.monotonic() + ready_timeout

@@ -109,11 +109,12 @@ def _setup(cfg: dict, name: str, v: float, r: float) -> tuple[Agent, Pacer, np.n
 
 def _finish(cfg: dict, agent: Agent, pacer: Pacer, extra: dict) -> None:
     agent.drive(0.0, speed=0.0)
-    write_stats(cfg["out"], f"lt-{agent.name}", {
-        "tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
-        "stale_ranges": agent.stale, "ranges_used": agent.ranges_used,
-        "ekf_rejected": agent.ekf.rejected, "messages": agent.bus.stats_dict(),
-        "latency_ms": agent.bus.latency_summary(), **extra})
+    stats = {"tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
+             "stale_ranges": agent.stale, "ranges_used": agent.ranges_used,
+             "ekf_rejected": agent.ekf.rejected, "messages": agent.bus.stats_dict(),
+             "latency_ms": agent.bus.latency_summary(), **extra}
+    write_stats(cfg["out"], f"lt-{agent.name}", stats)
+    agent.bus.publish_stats(f"lt-{agent.name}", stats)
     agent.bus.close()
 
 

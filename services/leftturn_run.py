@@ -1,12 +1,14 @@
-"""`swerve run --scenario left-turn`: the Ch. 7 left turn in real time on two simulated robots.
+"""The Ch. 7 left turn in real time on two simulated robots: `swerve run --scenario left-turn`
+(every node on this machine) and `swerve launch GRAPH --machine NAME` for a graph with
+`scenario = "left-turn"` (each robot's nodes on its own computer, as in Fig. 7.3).
 
-Processes (each its own, supervised, on a Zenoh router inside the launcher):
+Nodes (each its own supervised process, a client of its machine's Zenoh router):
   world-<robot>   sim/robot_world: the OI simulator on a pty + the Cricket listener (truth, ranges)
   irobot-<robot>  services/irobot: the real OI driver on that pty (drive in, robot state out)
   lt-evader       EKF + path generator + tracker (services/leftturn_agents)
   lt-pursuer      EKF + the left-turn script, fault broadcast while off course
-The launcher is the referee: from the simulators' true poses it judges the outcome (common/road)
-and ends the game; it writes report.json and a Fig. 7.10-like trajectory.png.
+The launcher of the starting machine is the referee: from the simulators' true poses it judges
+the outcome (common/road), ends the game and writes the report (services/leftturn_report).
 """
 
 from __future__ import annotations
@@ -18,21 +20,27 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..common import messages as M
-from ..common.road import EVADER_LANE, ROAD_X2, judge
+from ..common.road import judge
 from ..sim.cricket import CricketSystem
-from .launcher import (EXIT_NOT_READY, EXIT_OK, EXIT_SERVICE_FAILED, LaunchError, Supervisor,
-                       free_port, service_proc)
-from .runtime import read_stats, summary
+from .launcher import (EXIT_NOT_READY, EXIT_OK, EXIT_SERVICE_FAILED, LaunchError, Proc,
+                       Supervisor, free_port, print_peers, service_proc)
+from .leftturn_report import ROBOTS, Referee, build_report, save
 
-ROBOTS = ("evader", "pursuer")
+NODES = ("world-evader", "world-pursuer", "irobot-evader", "irobot-pursuer", "lt-evader",
+         "lt-pursuer")
 TURN_X1 = (4.5, 5.35)  # the pursuer's random turn point (as the Monte Carlo)
 MAX_SPEEDUP = 12.0  # 0.038 m/s x 12 plus the turn stays under the OI's 500 mm/s wheel limit
+
+
+def alive_name(node: str) -> str:
+    """How a node shows in liveliness: drivers live under their robot's scope."""
+    return f"robot/{node[7:]}/irobot" if node.startswith("irobot-") else node
 
 
 def scenario_params(seed: int, speedup: float, turn_x1: float | None) -> dict:
@@ -51,258 +59,261 @@ def scenario_params(seed: int, speedup: float, turn_x1: float | None) -> dict:
             "start": {"evader": [0.46, 0.53, math.pi / 2], "pursuer": [5.35, 1.58, -math.pi / 2]}}
 
 
+def calibrate(run_dir: Path, seed: int) -> str:
+    """The calibration walk of Sec. 7.3.1, once before the game: the empirical map h(x).
+    Deterministic in the seed, so every machine of a launch builds the same map."""
+    hmap = CricketSystem(rng=np.random.default_rng(seed + 1000)).calibrate(25, 17, 4)
+    path = run_dir / "cricket_map.npz"
+    np.savez(path, gx=hmap.gx, gy=hmap.gy, table=hmap.table)
+    return str(path)
+
+
+def node_proc(node: str, run_dir: Path, game_id: str, bus_cfg: dict, p: dict) -> Proc:
+    if node.startswith("lt-"):
+        return service_proc(node, node, run_dir, game_id, bus_cfg, p)
+    kind, r = node.split("-", 1)
+    link = str(run_dir / f"{r}.tty")  # a world and its robot's driver share a machine
+    if kind == "world":
+        if os.path.lexists(link):
+            os.unlink(link)  # a previous run's: its pty is gone
+        return service_proc(node, "world", run_dir, game_id, bus_cfg, {
+            "robot": r, "link": link, "start": p["start"][r],
+            "seed": p["seed"] * 10 + ROBOTS.index(r), "meas_period": p["meas_period"],
+            "speedup": p["speedup"], "model": "create2"})
+    return service_proc(node, "irobot", run_dir, game_id, bus_cfg, {
+        "robot": r, "port": link, "model": "create2", "mode": "safe",
+        # commands come every dT / speedup; the watchdog must outlast a late one
+        "watchdog_s": max(0.5, 3 * p["dT"] / p["speedup"])})
+
+
 @dataclass
-class Referee:
-    """Latest true poses -> outcome, separation; and everything the picture needs."""
+class Local:
+    """This machine's nodes: simulators first (the drivers need their ports), then the rest;
+    stopped in the reverse order (a driver whose port vanishes reports a lost link)."""
 
-    l: float
-    truth: dict = field(default_factory=lambda: {r: [] for r in ROBOTS})
-    est: dict = field(default_factory=lambda: {r: [] for r in ROBOTS})
-    faults: list = field(default_factory=list)
-    states: dict = field(default_factory=dict)
-    lock: threading.Lock = field(default_factory=threading.Lock)
+    run_dir: Path
+    worlds: list
+    drivers: list
+    agents: list
+    sup: Supervisor
 
-    def on_world(self, m: M.WorldPose) -> None:
-        if m.robot in self.truth:
-            with self.lock:
-                self.truth[m.robot].append((m.t, m.x1, m.x2, m.x3))
+    @classmethod
+    def build(cls, nodes: list, run_dir: Path, game_id: str, bus_cfg: dict, p: dict) -> "Local":
+        procs = {n: node_proc(n, run_dir, game_id, bus_cfg, p) for n in nodes}
+        pick = lambda prefix: [procs[n] for n in nodes if n.startswith(prefix)]  # noqa: E731
+        worlds = pick("world-")
+        return cls(run_dir, worlds, pick("irobot-"), pick("lt-"), Supervisor(list(worlds)))
 
-    def on_pose(self, m: M.WorldPose) -> None:
-        if m.robot in self.est:
-            with self.lock:
-                self.est[m.robot].append((m.t, m.x1, m.x2, m.x3))
+    def start(self, stop: threading.Event, deadline: float) -> bool:
+        self.sup.start_all()
+        links = [self.run_dir / f"{w.name[6:]}.tty" for w in self.worlds]
+        while not all(link.exists() for link in links):
+            self.sup.poll(False)
+            if stop.is_set() or time.monotonic() > deadline or self.sup.failed:
+                print("swerve: error: robot simulators did not start", file=sys.stderr)
+                return False
+            time.sleep(0.1)
+        for pr in self.drivers + self.agents:
+            self.sup.add(pr)
+        return True
 
-    def on_fault(self, m: M.FaultBroadcast) -> None:
-        with self.lock:
-            self.faults.append((m.robot, m.t, m.x1, m.x2))
+    def stop(self) -> None:
+        self.sup.stop_all(only=self.agents + self.drivers)
+        self.sup.stop_all()
 
-    def latest(self) -> tuple | None:
-        with self.lock:
-            if not (self.truth["evader"] and self.truth["pursuer"]):
-                return None
-            return self.truth["evader"][-1], self.truth["pursuer"][-1]
+    def write_pids(self) -> None:
+        (self.run_dir / "pids.json").write_text(json.dumps(self.sup.pids()))
+
+
+def _watch(bus, ref: Referee) -> None:
+    bus.subscribe("world", ref.on_world)
+    bus.subscribe("pose", ref.on_pose)
+    bus.subscribe("fault", ref.on_fault)
+    bus.subscribe("event", ref.on_event)
+    for r in ROBOTS:
+        bus.subscribe(f"robot/{r}/robot", lambda m, r=r: ref.states.__setitem__(r, m))
+        bus.subscribe(f"robot/{r}/event", ref.on_event)
+
+
+def referee(bus, ref: Referee, local: Local, p: dict, stop: threading.Event, deadline: float,
+            headless: bool) -> tuple | None:
+    """Wait for every node and both robots in Safe, start, judge until decided, end.
+    Returns (outcome, t_end, min_sep, wall_s), or None when the nodes never became ready."""
+    need = {alive_name(n) for n in NODES}
+    while not (need <= set(bus.alive_scoped(0.5)) and all(
+            getattr(ref.states.get(r), "mode", "") == "safe" for r in ROBOTS)):
+        local.sup.poll(False)
+        if stop.is_set() or time.monotonic() > deadline or local.sup.failed:
+            missing = sorted(need - set(bus.alive_scoped(0.5)))
+            print(f"swerve: error: nodes not ready: {', '.join(missing) or 'robots not in Safe'}",
+                  file=sys.stderr)
+            return None
+        time.sleep(0.2)
+    if not headless:
+        print(f"ready: {', '.join(sorted(need))}; turn at y1 = {p['turn_x1']:.2f} m, "
+              f"speedup {p['speedup']:g}", flush=True)
+    bus.publish("event", lambda h: M.GameEvent(h, "start", {"params": p}))
+    local.write_pids()  # for fault injection
+    wall0 = time.monotonic()
+    outcome, t_end, min_sep, last_t, last_status = None, None, math.inf, -1.0, 0.0
+    while not stop.is_set():
+        if local.sup.poll(False):
+            local.write_pids()
+        lt = ref.latest()
+        if lt is not None:
+            (te, *e), (tp, *y) = lt
+            t = min(te, tp)
+            if t > last_t:
+                last_t = t
+                min_sep = min(min_sep, math.hypot(e[0] - y[0], e[1] - y[1]))
+                outcome = judge(e, y, p["l"])
+                if outcome is None and t > p["t_max"]:
+                    outcome = "timeout"
+                if outcome is not None:
+                    t_end = t
+                    break
+            if not headless and time.monotonic() - last_status > 0.5:
+                last_status = time.monotonic()
+                sys.stdout.write(f"\rt={t:6.1f} s  evader=({e[0]:5.2f},{e[1]:5.2f})  "
+                                 f"pursuer=({y[0]:5.2f},{y[1]:5.2f})  min_sep={min_sep:5.2f} m ")
+                sys.stdout.flush()
+        if time.monotonic() - wall0 > p["t_max"] / p["speedup"] + 30.0:
+            outcome = "timeout"  # the world stopped reporting: bounded anyway
+            break
+        time.sleep(0.02)
+    wall_s = time.monotonic() - wall0
+    if outcome is None:
+        outcome = "interrupted"  # SIGINT/SIGTERM before the maneuver was decided
+    bus.publish("event", lambda h: M.GameEvent(h, "end", {"by": "referee", "outcome": outcome}))
+    if not headless:
+        print()
+    return outcome, t_end, min_sep, wall_s
+
+
+def _signals(stop: threading.Event) -> dict:
+    return {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _await_stats(ref: Referee, local: Local, timeout: float = 15.0) -> None:
+    """Remote nodes report their stats by event as they stop; local ones leave files."""
+    mine = {pr.name for pr in local.sup.procs}
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        with ref.lock:
+            if all(n in ref.stats or n in mine for n in NODES):
+                return
+        time.sleep(0.1)
+
+
+def _finish(run_dir: Path, ref: Referee, p: dict, local: Local, result: tuple) -> int:
+    outcome, t_end, min_sep, wall_s = result
+    report = build_report(run_dir, ref, p, {pr.name: pr.restarts for pr in local.sup.procs},
+                          local.sup.failed, outcome, t_end, min_sep, wall_s)
+    save(run_dir, ref, report, p)
+    return EXIT_SERVICE_FAILED if local.sup.failed else EXIT_OK
 
 
 def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = None,
                   out: str | None = None, headless: bool = False,
                   ready_timeout: float = 120.0) -> tuple[int, Path]:
-    """Play the scenario once; returns (exit code, run folder)."""
+    """Play the scenario once, every node on this machine; returns (exit code, run folder)."""
     from .bus import Bus, session_config
     import zenoh
 
     p = scenario_params(seed, speedup, turn_x1)
     run_dir = Path(out) if out else Path("runs") / f"left-turn-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir.mkdir(parents=True, exist_ok=True)
-    # the calibration walk of Sec. 7.3.1, done once before the game: the empirical map h(x)
-    hmap = CricketSystem(rng=np.random.default_rng(seed + 1000)).calibrate(25, 17, 4)
-    map_path = run_dir / "cricket_map.npz"
-    np.savez(map_path, gx=hmap.gx, gy=hmap.gy, table=hmap.table)
-    p["cricket_map"] = str(map_path)
+    p["cricket_map"] = calibrate(run_dir, seed)
     port = free_port()
     router = zenoh.open(session_config(mode="router", listen=[f"tcp/127.0.0.1:{port}"]))
     game_id = f"lt{os.getpid()}"
     bus_cfg = {"mode": "client", "connect": [f"tcp/127.0.0.1:{port}"]}
     (run_dir / "bus.json").write_text(json.dumps({"game": game_id, "bus": bus_cfg}))
-    worlds, drivers = [], []
-    for k, r in enumerate(ROBOTS):
-        link = str(run_dir / f"{r}.tty")
-        if os.path.lexists(link):
-            os.unlink(link)  # a previous run's: its pty is gone
-        worlds.append(service_proc(f"world-{r}", "world", run_dir, game_id, bus_cfg, {
-            "robot": r, "link": link, "start": p["start"][r], "seed": seed * 10 + k,
-            "meas_period": p["meas_period"], "speedup": speedup, "model": "create2"}))
-        drivers.append(service_proc(f"irobot-{r}", "irobot", run_dir, game_id, bus_cfg, {
-            "robot": r, "port": link, "model": "create2", "mode": "safe",
-            # commands come every dT / speedup; the watchdog must outlast a late one
-            "watchdog_s": max(0.5, 3 * p["dT"] / speedup)}))
-    agents = [service_proc(f"lt-{r}", f"lt-{r}", run_dir, game_id, bus_cfg, p) for r in ROBOTS]
-    sup = Supervisor(worlds)
+    local = Local.build(list(NODES), run_dir, game_id, bus_cfg, p)
     stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = _signals(stop)
     ref = Referee(p["l"])
-    bus = None
-    outcome, t_end_s, min_sep = None, None, math.inf
-    wall0 = time.monotonic()
+    bus = result = None
     try:
-        sup.start_all()
         deadline = time.monotonic() + ready_timeout
-        # the drivers need the simulators' ports: start them once the links exist
-        while not all((run_dir / f"{r}.tty").exists() for r in ROBOTS):
-            sup.poll(False)
-            if stop.is_set() or time.monotonic() > deadline or sup.failed:
-                print("swerve: error: robot simulators did not start", file=sys.stderr)
-                return EXIT_NOT_READY, run_dir
-            time.sleep(0.1)
-        for pr in drivers + agents:
-            sup.add(pr)
-        bus = Bus("launcher", game_id, bus_cfg)
-        bus.subscribe("world", ref.on_world)
-        bus.subscribe("pose", ref.on_pose)
-        bus.subscribe("fault", ref.on_fault)
-        for r in ROBOTS:
-            bus.subscribe(f"robot/{r}/robot", lambda m, r=r: ref.states.__setitem__(r, m))
-        need = {"world-evader", "world-pursuer", "lt-evader", "lt-pursuer",
-                "robot/evader/irobot", "robot/pursuer/irobot"}
-        while not (need <= set(bus.alive_scoped(0.5)) and all(
-                getattr(ref.states.get(r), "mode", "") == "safe" for r in ROBOTS)):
-            sup.poll(False)
-            if stop.is_set() or time.monotonic() > deadline or sup.failed:
-                missing = sorted(need - set(bus.alive_scoped(0.5)))
-                print(f"swerve: error: services not ready: {', '.join(missing) or 'robots'}",
-                      file=sys.stderr)
-                return EXIT_NOT_READY, run_dir
-            time.sleep(0.2)
-        if not headless:
-            print(f"ready: {', '.join(sorted(need))}; turn at y1 = {p['turn_x1']:.2f} m, "
-                  f"speedup {speedup:g}", flush=True)
-        bus.publish("event", lambda h: M.GameEvent(h, "start", {"params": p}))
-        (run_dir / "pids.json").write_text(json.dumps(sup.pids()))  # for fault injection
-        wall0 = time.monotonic()
-        last_t = -1.0
-        last_status = 0.0
-        while not stop.is_set():
-            if sup.poll(False):
-                (run_dir / "pids.json").write_text(json.dumps(sup.pids()))
-            lt = ref.latest()
-            if lt is not None:
-                (te, *e), (tp, *y) = lt
-                t = min(te, tp)
-                if t > last_t:
-                    last_t = t
-                    min_sep = min(min_sep, math.hypot(e[0] - y[0], e[1] - y[1]))
-                    outcome = judge(e, y, p["l"])
-                    if outcome is None and t > p["t_max"]:
-                        outcome = "timeout"
-                    if outcome is not None:
-                        t_end_s = t
-                        break
-                if not headless and time.monotonic() - last_status > 0.5:
-                    last_status = time.monotonic()
-                    sys.stdout.write(f"\rt={t:6.1f} s  evader=({e[0]:5.2f},{e[1]:5.2f})  "
-                                     f"pursuer=({y[0]:5.2f},{y[1]:5.2f})  "
-                                     f"min_sep={min_sep:5.2f} m   ")
-                    sys.stdout.flush()
-            if time.monotonic() - wall0 > p["t_max"] / speedup + 30.0:
-                outcome = "timeout"  # the world stopped reporting: bounded anyway
-                break
-            time.sleep(0.02)
-        wall_s = time.monotonic() - wall0
-        if outcome is None:
-            outcome = "interrupted"  # SIGINT/SIGTERM before the maneuver was decided
-        bus.publish("event", lambda h: M.GameEvent(h, "end", {"by": "referee",
-                                                              "outcome": str(outcome)}))
-        sup.wait_exit(agents)
-        if not headless:
-            print()
+        if local.start(stop, deadline):
+            bus = Bus("launcher", game_id, bus_cfg)
+            _watch(bus, ref)
+            result = referee(bus, ref, local, p, stop, deadline, headless)
+            if result is not None:
+                local.sup.wait_exit(local.agents)
     finally:
-        # drivers before their simulators: a driver whose port vanishes reports a lost link
-        sup.stop_all(only=agents + drivers)
-        sup.stop_all()
+        local.stop()
         if bus is not None:
             bus.close()
         router.close()
         for s, h in old.items():
             signal.signal(s, h)
-    report = build_report(run_dir, ref, p, sup, outcome, t_end_s, min_sep, wall_s)
-    (run_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
-    with ref.lock:  # (t, x1, x2, x3) rows, scenario time
-        np.savez(run_dir / "trajectories.npz",
-                 **{f"{kind}_{r}": np.array(src[r]).reshape(-1, 4)
-                    for kind, src in (("true", ref.truth), ("ekf", ref.est)) for r in ROBOTS},
-                 faults=np.array([(t, x1, x2) for who, t, x1, x2 in ref.faults
-                                  if who == "pursuer"]).reshape(-1, 3))
-    try:
-        draw(run_dir, ref, p, report)
-    except Exception as exc:  # a picture must not lose the report
-        print(f"swerve: warning: picture not drawn: {exc}", file=sys.stderr)
-    return (EXIT_SERVICE_FAILED if sup.failed else EXIT_OK), run_dir
+    if result is None:
+        return EXIT_NOT_READY, run_dir
+    return _finish(run_dir, ref, p, local, result), run_dir
 
 
-def _ekf_error(truth: list, est: list) -> dict:
-    """|estimate - truth| at each estimate, truth interpolated in scenario time."""
-    if len(truth) < 2 or not est:
-        return summary([])
-    tr, es = np.array(truth), np.array(est)
-    x1 = np.interp(es[:, 0], tr[:, 0], tr[:, 1])
-    x2 = np.interp(es[:, 0], tr[:, 0], tr[:, 2])
-    return summary(list(np.hypot(es[:, 1] - x1, es[:, 2] - x2)))
-
-
-def build_report(run_dir: Path, ref: Referee, p: dict, sup: Supervisor, outcome: str | None,
-                 t_end: float | None, min_sep: float, wall_s: float) -> dict:
-    ev, pu = read_stats(run_dir, "lt-evader"), read_stats(run_dir, "lt-pursuer")
-    drivers = {}
+def check_graph(nodes: list, path) -> None:
+    """A left-turn graph needs each node once, and a robot's driver beside its simulator."""
+    names = [n.get("name") for n in nodes]
+    for n in names:
+        if n not in NODES:
+            raise LaunchError(f"launch graph {path}: unknown left-turn node {n!r} "
+                              f"(nodes: {', '.join(NODES)})")
+    if sorted(names) != sorted(NODES):
+        raise LaunchError(f"launch graph {path}: needs each of {', '.join(NODES)} once")
+    where = {n["name"]: n["machine"] for n in nodes}
     for r in ROBOTS:
-        st = read_stats(run_dir, f"irobot-{r}")
-        stream = st.get("stream") or {}
-        # the driver's counts are its last incarnation's (see restarts); the simulator's count
-        # is every frame the robot sent
-        drivers[r] = {"frames": stream.get("frames"), "bytes_dropped": stream.get("bytes_dropped"),
-                      "sim_frames_sent": read_stats(run_dir, f"world-{r}").get("sim", {}).get(
-                          "frames"),
-                      "bad_checksum": stream.get("bad_checksum"),
-                      "reconnects": st.get("reconnects"), "watchdog_stops": st.get("watchdog_stops"),
-                      "faults": st.get("faults"), "rejected": st.get("rejected")}
-    with ref.lock:
-        faults = list(ref.faults)
-        err = {r: _ekf_error(ref.truth[r], ref.est[r]) for r in ROBOTS}
-    first_fault = next((t for who, t, *_ in faults if who == "pursuer"), None)
-    return {
-        "outcome": outcome,  # success | collision | left_road | timeout | interrupted
-        "min_separation_m": None if not math.isfinite(min_sep) else min_sep,
-        "maneuver_time_s": t_end if outcome == "success" else None,
-        "plan_ms": ev.get("plan_ms", summary([])),
-        "drivers": drivers,
-        "t_fault_s": first_fault,
-        "t_star_s": ev.get("t_star"),
-        "plans_against_pursuer": ev.get("plans_against_pursuer"),
-        "ekf_error_m": err,
-        "tick_misses": {"lt-evader": ev.get("tick_misses"), "lt-pursuer": pu.get("tick_misses"),
-                        **{f"world-{r}": read_stats(run_dir, f"world-{r}").get("tick_misses")
-                           for r in ROBOTS}},
-        "stale_ranges": {"lt-evader": ev.get("stale_ranges"), "lt-pursuer": pu.get("stale_ranges")},
-        "wall_s": wall_s,
-        "restarts": {pr.name: pr.restarts for pr in sup.procs},
-        "failed": sup.failed,
-        "params": {k: v for k, v in p.items() if k != "cricket_map"},
-    }
+        if where[f"irobot-{r}"] != where[f"world-{r}"]:
+            raise LaunchError(f"launch graph {path}: irobot-{r} must run on world-{r}'s machine "
+                              f"(the simulator's pty is local)")
 
 
-def draw(run_dir: Path, ref: Referee, p: dict, report: dict) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def launch_left_turn(g, machine: str, run_dir: Path, router_cfg, bus_cfg: dict,
+                     ready_timeout: float, headless: bool = True) -> int:
+    """One machine's share of a left-turn launch graph (services/launcher.run_launch)."""
+    from .bus import Bus
+    import zenoh
 
-    with ref.lock:
-        truth = {r: np.array(v) for r, v in ref.truth.items() if v}
-        est = {r: np.array(v) for r, v in ref.est.items() if v}
-    fig, ax = plt.subplots(figsize=(9, 4.6), dpi=110)
-    ax.axhspan(ROAD_X2[0], ROAD_X2[1], color="0.93")
-    ax.axhline(EVADER_LANE[1], color="0.5", ls="--", lw=0.8)
-    for r, c in (("evader", "tab:red"), ("pursuer", "tab:blue")):
-        if r in truth:
-            tr = truth[r]
-            ax.plot(tr[:, 1], tr[:, 2], "-", color=c, lw=1.6, label=f"{r} (true)")
-            ax.plot(tr[0, 1], tr[0, 2], "o", color=c)
-        if r in est:
-            ax.plot(est[r][:, 1], est[r][:, 2], ":", color=c, lw=1, label=f"{r} (EKF)")
-    if "evader" in truth and "pursuer" in truth:  # the closest approach
-        e, y = truth["evader"], truth["pursuer"]
-        yi = np.column_stack([np.interp(e[:, 0], y[:, 0], y[:, k]) for k in (1, 2)])
-        k = int(np.argmin(np.hypot(*(e[:, 1:3] - yi).T)))
-        for c in (e[k, 1:3], yi[k]):
-            ax.add_patch(plt.Circle(c, p["l"] / 2, fill=False, color="k", lw=0.7))
-    ax.axvline(p["turn_x1"], color="tab:blue", ls=":", lw=0.7)
-    ax.set_aspect("equal")
-    ax.set_xlim(-0.3, 6.0)
-    ax.set_ylim(-1.5, 2.6)
-    ax.set_xlabel("x1 (m)")
-    ax.set_ylabel("x2 (m)")
-    sep = report["min_separation_m"]
-    ax.set_title(f"Fig. 7.10-like: {report['outcome']}, min separation "
-                 f"{sep if sep is None else round(sep, 2)} m (l = {p['l']} m), "
-                 f"turn at {p['turn_x1']:.2f} m")
-    ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(run_dir / "trajectory.png")
-    plt.close(fig)
+    gp = dict(g.params)
+    p = scenario_params(int(gp.get("seed", 0)), float(gp.get("speedup", 1.0)),
+                        gp.get("turn_x1"))
+    p["cricket_map"] = calibrate(run_dir, p["seed"])
+    router = zenoh.open(router_cfg)
+    local = Local.build(g.nodes_on(machine), run_dir, g.game, bus_cfg, p)
+    stop = threading.Event()
+    old = _signals(stop)
+    ref = Referee(p["l"])
+    bus = result = None
+    code = EXIT_OK
+    try:
+        deadline = time.monotonic() + ready_timeout
+        if not local.start(stop, deadline):
+            return EXIT_NOT_READY
+        bus = Bus(f"launch-{machine}", g.game, bus_cfg)
+        print_peers(bus, machine)
+        _watch(bus, ref)
+        ended = threading.Event()
+        bus.subscribe("event", lambda m: ended.set() if m.kind == "end" else None)
+        if machine == g.start_on:
+            result = referee(bus, ref, local, p, stop, deadline, headless)
+            if result is None:
+                return EXIT_NOT_READY
+        else:
+            while not (stop.is_set() or ended.is_set() or local.sup.failed):
+                local.sup.poll(False)
+                time.sleep(0.1)
+        local.sup.wait_exit(local.agents)
+    finally:
+        local.stop()
+        if result is not None:
+            _await_stats(ref, local)
+        if bus is not None:
+            bus.close()
+        router.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    if result is not None:
+        code = _finish(run_dir, ref, p, local, result)
+    return EXIT_SERVICE_FAILED if local.sup.failed else code

@@ -53,12 +53,14 @@ def run(cfg: dict, stop: threading.Event) -> int:
                 sent_ranges += 1
     finally:
         sim.stop()
-        write_stats(cfg["out"], f"world-{name}", {
+        stats = {
             # what the driver left the robot in: OI mode (1 = Passive) and wheel speeds
             "final_mode": sim.state.mode, "final_wheels_mm_s": [sim.state.v_left,
                                                                 sim.state.v_right],
             "ranges_sent": sent_ranges, "sim": dict(sim.counters),
             "tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
-            "messages": bus.stats_dict()})
+            "messages": bus.stats_dict()}
+        write_stats(cfg["out"], f"world-{name}", stats)
+        bus.publish_stats(f"world-{name}", stats)
         bus.close()
     return 0

@@ -1,0 +1,170 @@
+"""What the left-turn referee sees and leaves behind: the true poses (from the simulators),
+the agents' estimates and fault broadcasts, the services' final stats (files when local,
+`stats` events when they ran on another machine); report.json, trajectories.npz and the
+Fig. 7.10-like trajectory.png."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..common import messages as M
+from ..common.road import EVADER_LANE, ROAD_X2
+from .runtime import read_stats, summary
+
+ROBOTS = ("evader", "pursuer")
+
+
+@dataclass
+class Referee:
+    """Latest true poses -> outcome, separation; and everything the picture needs."""
+
+    l: float
+    truth: dict = field(default_factory=lambda: {r: [] for r in ROBOTS})
+    est: dict = field(default_factory=lambda: {r: [] for r in ROBOTS})
+    faults: list = field(default_factory=list)
+    states: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)  # service name -> its final stats
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def on_world(self, m: M.WorldPose) -> None:
+        if m.robot in self.truth:
+            with self.lock:
+                self.truth[m.robot].append((m.t, m.x1, m.x2, m.x3))
+
+    def on_pose(self, m: M.WorldPose) -> None:
+        if m.robot in self.est:
+            with self.lock:
+                self.est[m.robot].append((m.t, m.x1, m.x2, m.x3))
+
+    def on_fault(self, m: M.FaultBroadcast) -> None:
+        with self.lock:
+            self.faults.append((m.robot, m.t, m.x1, m.x2))
+
+    def on_event(self, m: M.GameEvent) -> None:
+        if m.kind == "stats" and isinstance(m.detail.get("name"), str):
+            with self.lock:
+                self.stats[m.detail["name"]] = m.detail.get("stats", {})
+
+    def stats_of(self, run_dir: Path, name: str) -> dict:
+        with self.lock:
+            got = self.stats.get(name)
+        return got if got is not None else read_stats(run_dir, name)
+
+    def latest(self) -> tuple | None:
+        with self.lock:
+            if not (self.truth["evader"] and self.truth["pursuer"]):
+                return None
+            return self.truth["evader"][-1], self.truth["pursuer"][-1]
+
+
+def _ekf_error(truth: list, est: list) -> dict:
+    """|estimate - truth| at each estimate, truth interpolated in scenario time."""
+    if len(truth) < 2 or not est:
+        return summary([])
+    tr, es = np.array(truth), np.array(est)
+    x1 = np.interp(es[:, 0], tr[:, 0], tr[:, 1])
+    x2 = np.interp(es[:, 0], tr[:, 0], tr[:, 2])
+    return summary(list(np.hypot(es[:, 1] - x1, es[:, 2] - x2)))
+
+
+def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: list,
+                 outcome: str | None, t_end: float | None, min_sep: float,
+                 wall_s: float) -> dict:
+    ev, pu = ref.stats_of(run_dir, "lt-evader"), ref.stats_of(run_dir, "lt-pursuer")
+    drivers = {}
+    for r in ROBOTS:
+        st = ref.stats_of(run_dir, f"irobot-{r}")
+        stream = st.get("stream") or {}
+        # the driver's counts are its last incarnation's (see restarts); the simulator's count
+        # is every frame the robot sent
+        drivers[r] = {"frames": stream.get("frames"), "bytes_dropped": stream.get("bytes_dropped"),
+                      "sim_frames_sent": ref.stats_of(run_dir, f"world-{r}").get("sim", {}).get(
+                          "frames"),
+                      "bad_checksum": stream.get("bad_checksum"),
+                      "reconnects": st.get("reconnects"), "watchdog_stops": st.get("watchdog_stops"),
+                      "faults": st.get("faults"), "rejected": st.get("rejected")}
+    with ref.lock:
+        faults = list(ref.faults)
+        err = {r: _ekf_error(ref.truth[r], ref.est[r]) for r in ROBOTS}
+    first_fault = next((t for who, t, *_ in faults if who == "pursuer"), None)
+    return {
+        "outcome": outcome,  # success | collision | left_road | timeout | interrupted
+        "min_separation_m": None if not math.isfinite(min_sep) else min_sep,
+        "maneuver_time_s": t_end if outcome == "success" else None,
+        "plan_ms": ev.get("plan_ms", summary([])),
+        "drivers": drivers,
+        "t_fault_s": first_fault,
+        "t_star_s": ev.get("t_star"),
+        "plans_against_pursuer": ev.get("plans_against_pursuer"),
+        "ekf_error_m": err,
+        "tick_misses": {"lt-evader": ev.get("tick_misses"), "lt-pursuer": pu.get("tick_misses"),
+                        **{f"world-{r}": ref.stats_of(run_dir, f"world-{r}").get("tick_misses")
+                           for r in ROBOTS}},
+        "stale_ranges": {"lt-evader": ev.get("stale_ranges"), "lt-pursuer": pu.get("stale_ranges")},
+        "wall_s": wall_s,
+        "restarts": restarts,  # this machine's processes
+        "failed": failed,
+        "params": {k: v for k, v in p.items() if k != "cricket_map"},
+    }
+
+
+def draw(run_dir: Path, ref: Referee, p: dict, report: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with ref.lock:
+        truth = {r: np.array(v) for r, v in ref.truth.items() if v}
+        est = {r: np.array(v) for r, v in ref.est.items() if v}
+    fig, ax = plt.subplots(figsize=(9, 4.6), dpi=110)
+    ax.axhspan(ROAD_X2[0], ROAD_X2[1], color="0.93")
+    ax.axhline(EVADER_LANE[1], color="0.5", ls="--", lw=0.8)
+    for r, c in (("evader", "tab:red"), ("pursuer", "tab:blue")):
+        if r in truth:
+            tr = truth[r]
+            ax.plot(tr[:, 1], tr[:, 2], "-", color=c, lw=1.6, label=f"{r} (true)")
+            ax.plot(tr[0, 1], tr[0, 2], "o", color=c)
+        if r in est:
+            ax.plot(est[r][:, 1], est[r][:, 2], ":", color=c, lw=1, label=f"{r} (EKF)")
+    if "evader" in truth and "pursuer" in truth:  # the closest approach
+        e, y = truth["evader"], truth["pursuer"]
+        yi = np.column_stack([np.interp(e[:, 0], y[:, 0], y[:, k]) for k in (1, 2)])
+        k = int(np.argmin(np.hypot(*(e[:, 1:3] - yi).T)))
+        for c in (e[k, 1:3], yi[k]):
+            ax.add_patch(plt.Circle(c, p["l"] / 2, fill=False, color="k", lw=0.7))
+    ax.axvline(p["turn_x1"], color="tab:blue", ls=":", lw=0.7)
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.3, 6.0)
+    ax.set_ylim(-1.5, 2.6)
+    ax.set_xlabel("x1 (m)")
+    ax.set_ylabel("x2 (m)")
+    sep = report["min_separation_m"]
+    ax.set_title(f"Fig. 7.10-like: {report['outcome']}, min separation "
+                 f"{sep if sep is None else round(sep, 2)} m (l = {p['l']} m), "
+                 f"turn at {p['turn_x1']:.2f} m")
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(run_dir / "trajectory.png")
+    plt.close(fig)
+
+
+def save(run_dir: Path, ref: Referee, report: dict, p: dict) -> None:
+    """report.json, trajectories.npz ((t, x1, x2, x3) rows, scenario time) and the picture."""
+    (run_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
+    with ref.lock:
+        np.savez(run_dir / "trajectories.npz",
+                 **{f"{kind}_{r}": np.array(src[r]).reshape(-1, 4)
+                    for kind, src in (("true", ref.truth), ("ekf", ref.est)) for r in ROBOTS},
+                 faults=np.array([(t, x1, x2) for who, t, x1, x2 in ref.faults
+                                  if who == "pursuer"]).reshape(-1, 3))
+    try:
+        draw(run_dir, ref, p, report)
+    except Exception as exc:  # a picture must not lose the report
+        import sys
+        print(f"swerve: warning: picture not drawn: {exc}", file=sys.stderr)
