@@ -38,37 +38,44 @@ def test_left_turn_graph_loads_and_is_checked(tmp_path):
         load_graph(bad)
 
 
-def test_two_robots_on_two_machines_play_the_left_turn(tmp_path):
-    """Fig. 7.3's layout: each robot's simulator, driver and agent behind its own launcher;
-    the referee on evader-pc reports the pursuer's driver counts it got by event."""
-    a, b = free_port(), free_port()
-    text = (DEPLOY / "left-turn-two-robots.toml").read_text()
-    text = text.replace("tcp/127.0.0.1:7451", f"tcp/127.0.0.1:{a}")
-    text = text.replace("tcp/127.0.0.1:7452", f"tcp/127.0.0.1:{b}")
-    text = text.replace("speedup = 1.0", "speedup = 8.0").replace("# turn_x1 = 4.8", "turn_x1 = 4.8")
+def two_launchers(tmp_path, graph_name, ports, machines, edits=()):
+    """Run one graph as two launchers ("computers" on loopback, free ports); the first machine
+    is the one that starts the game. Returns [(returncode, stdout, stderr)] per machine."""
+    text = (DEPLOY / graph_name).read_text()
+    for port in ports:
+        text = text.replace(f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{free_port()}")
+    for old, new in edits:
+        text = text.replace(old, new)
     graph = tmp_path / "graph.toml"
     graph.write_text(text)
     cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--machine"]
-    ev = subprocess.Popen(cmd + ["evader-pc", "--out", str(tmp_path / "ev")],
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    pu = subprocess.Popen(cmd + ["pursuer-pc", "--out", str(tmp_path / "pu")],
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    procs = [subprocess.Popen(cmd + [m, "--out", str(tmp_path / m)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for m in machines]
     try:
-        out_ev, err_ev = ev.communicate(timeout=300)
-        out_pu, err_pu = pu.communicate(timeout=60)
+        results = [(p, *p.communicate(timeout=400 if k == 0 else 60))
+                   for k, p in enumerate(procs)]
     finally:
-        for p in (ev, pu):
+        for p in procs:
             if p.poll() is None:
                 p.kill()
-    assert ev.returncode == 0, err_ev[-2000:]
-    assert pu.returncode == 0, err_pu[-2000:]
+    return [(p.returncode, out, err) for p, out, err in results]
+
+
+def test_two_robots_on_two_machines_play_the_left_turn(tmp_path):
+    """Fig. 7.3's layout: each robot's simulator, driver and agent behind its own launcher;
+    the referee on evader-pc reports the pursuer's driver counts it got by event."""
+    (rc_ev, out_ev, err_ev), (rc_pu, out_pu, err_pu) = two_launchers(
+        tmp_path, "left-turn-two-robots.toml", (7451, 7452), ("evader-pc", "pursuer-pc"),
+        [("speedup = 1.0", "speedup = 8.0"), ("# turn_x1 = 4.8", "turn_x1 = 4.8")])
+    assert rc_ev == 0, err_ev[-2000:]
+    assert rc_pu == 0, err_pu[-2000:]
     assert "evader-pc: sees lt-pursuer" in out_ev and "pursuer-pc: sees lt-evader" in out_pu
-    rep = json.loads((tmp_path / "ev" / "report.json").read_text())
+    rep = json.loads((tmp_path / "evader-pc" / "report.json").read_text())
     assert rep["outcome"] == "success" and rep["min_separation_m"] > 0.4
     assert rep["drivers"]["pursuer"]["frames"] > 500  # from pursuer-pc, by stats event
     assert rep["plan_ms"]["n"] > 10 and rep["t_fault_s"] is not None
-    assert not (tmp_path / "ev" / "lt-pursuer.json").exists()  # it really ran elsewhere
-    assert (tmp_path / "pu" / "lt-pursuer.json").exists()
+    assert not (tmp_path / "evader-pc" / "lt-pursuer.json").exists()  # it ran elsewhere
+    assert (tmp_path / "pursuer-pc" / "lt-pursuer.json").exists()
 
 
 def test_bad_graph_is_a_clear_error(tmp_path):
@@ -84,29 +91,13 @@ def test_bad_graph_is_a_clear_error(tmp_path):
 
 def test_two_machines_play_the_game(tmp_path):
     """Sec. 6.4's layout as two launchers (two 'computers' on loopback, free ports)."""
-    a, b = free_port(), free_port()
-    text = (DEPLOY / "two-computer.toml").read_text()
-    text = text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{a}")
-    text = text.replace("tcp/127.0.0.1:7448", f"tcp/127.0.0.1:{b}")
-    text = text.replace('time_limit = 60.0', 'time_limit = 90.0')
-    graph = tmp_path / "graph.toml"
-    graph.write_text(text)
-    cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--machine"]
-    sim = subprocess.Popen(cmd + ["sim-host", "--out", str(tmp_path / "sim")],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    upd = subprocess.Popen(cmd + ["update-host", "--out", str(tmp_path / "upd")],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        out_sim, err_sim = sim.communicate(timeout=400)
-        out_upd, err_upd = upd.communicate(timeout=60)
-    finally:
-        for p in (sim, upd):
-            if p.poll() is None:
-                p.kill()
-    assert sim.returncode == 0, err_sim[-2000:]
-    assert upd.returncode == 0, err_upd[-2000:]
+    (rc_sim, out_sim, err_sim), (rc_upd, out_upd, err_upd) = two_launchers(
+        tmp_path, "two-computer.toml", (7447, 7448), ("sim-host", "update-host"),
+        [("time_limit = 60.0", "time_limit = 90.0")])
+    assert rc_sim == 0, err_sim[-2000:]
+    assert rc_upd == 0, err_upd[-2000:]
     assert "sees control-update" in out_sim and "sees plant" in out_upd
-    plant = json.loads((tmp_path / "sim" / "plant.json").read_text())
+    plant = json.loads((tmp_path / "sim-host" / "plant.json").read_text())
     assert plant["captured"] is True
-    cu = json.loads((tmp_path / "upd" / "control-update.json").read_text())
+    cu = json.loads((tmp_path / "update-host" / "control-update.json").read_text())
     assert cu["update_ms"]["n"] > 5
