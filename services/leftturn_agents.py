@@ -25,7 +25,7 @@ from ..common.evasion import Evasion, LeftTurn
 from ..common.game import Game, Pose, pursuer_step
 from ..common.leftturn import scenario_value
 from ..common.planner import PlannerConfig, plan_path
-from ..common.road import is_fault, off_course, turn_rate_ccw
+from ..common.road import is_fault, odometry_to_road, off_course, turn_rate_ccw
 from .bus import Bus
 from .runtime import Pacer, ScenarioClock, summary, write_stats
 
@@ -58,9 +58,28 @@ class Agent:
     ranges_used: int = 0
     errors: list = field(default_factory=list)
 
+    rejected_ranges: int = 0
+    odometry: M.RobotState | None = None  # the driver's latest, for a restart mid-game
+
     def on_ranges(self, m: M.BeaconRanges) -> None:
         with self.lock:
             self.pending.append(m)
+
+    def begin(self, t: float, start: np.ndarray) -> None:
+        """The first tick of the game. On time: from the known start pose (Sec. 7.4.2). Late
+        (this agent was restarted): from the driver's odometry mapped from the start pose if
+        the driver has been up since the start, else from the start pose with a covariance
+        the ranges can pull in from anywhere in the room."""
+        self.t_last = self.t_ranges = t
+        if not self.clock.late:
+            self.ekf.init(start, std=(0.02, 0.02, 0.03))
+        elif self.odometry is not None:
+            o = self.odometry
+            self.ekf.init(odometry_to_road(start, o.x, o.y, o.theta), std=(0.1, 0.1, 0.2))
+            log.warning("joined at t = %.1f s: EKF from the driver's odometry", t)
+        else:
+            self.ekf.init(start, std=(1.5, 1.5, np.pi))
+            log.warning("joined at t = %.1f s without odometry: EKF from scratch", t)
 
     def estimate(self, t: float, d_prev: float) -> np.ndarray:
         self.ekf.dT = max(t - self.t_last, 0.0)
@@ -71,8 +90,11 @@ class Agent:
         for m in batch:
             psi = np.full(self.n_beacons, np.nan)
             idx = [i for i in range(self.n_beacons) if m.heard >> i & 1]
-            if len(idx) != len(m.ranges):
-                continue  # more beacons than the map knows: decode already checked the count
+            if len(idx) != len(m.ranges) or m.heard >> self.n_beacons:
+                self.rejected_ranges += 1
+                log.warning("ranges from beacons the map does not know (mask %#x): rejected",
+                            m.heard)
+                continue
             psi[idx] = m.ranges
             self.ranges_used += self.ekf.update(psi)
             self.t_ranges = max(self.t_ranges, m.t)
@@ -99,11 +121,11 @@ def _setup(cfg: dict, name: str, v: float, r: float) -> tuple[Agent, Pacer, np.n
     hmap = load_map(p["cricket_map"])
     ekf = RobotEKF(v, r, float(p["dT"]), hmap)
     start = np.asarray(p["start"][name], dtype=float)
-    ekf.init(start, std=(0.02, 0.02, 0.03))  # both start from known poses (Sec. 7.4.2)
     bus = Bus(f"lt-{name}", cfg["game"], cfg["bus"])
     agent = Agent(name, bus, clock, ekf, v, r, float(p["meas_period"]), hmap.table.shape[0])
     bus.subscribe("event", clock.on_event)
     bus.subscribe(f"robot/{name}/ranges", agent.on_ranges)
+    bus.subscribe(f"robot/{name}/robot", lambda m: setattr(agent, "odometry", m))
     return agent, Pacer(float(p["dT"]) / clock.speedup), start
 
 
@@ -111,6 +133,7 @@ def _finish(cfg: dict, agent: Agent, pacer: Pacer, extra: dict) -> None:
     agent.drive(0.0, speed=0.0)
     stats = {"tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
              "stale_ranges": agent.stale, "ranges_used": agent.ranges_used,
+             "rejected_ranges": agent.rejected_ranges, "joined_late": agent.clock.late,
              "ekf_rejected": agent.ekf.rejected, "messages": agent.bus.stats_dict(),
              "latency_ms": agent.bus.latency_summary(), **extra}
     write_stats(cfg["out"], f"lt-{agent.name}", stats)
@@ -137,11 +160,15 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
     agent.bus.subscribe("fault", on_fault)
     d = 0.0
     broadcasts = 0
+    begun = False
     try:
         while pacer.wait(stop) and not agent.clock.ended.is_set():
             if not agent.clock.started:
                 continue
             t = agent.clock.now()
+            if not begun:
+                agent.begin(t, start)
+                begun = True
             x = agent.estimate(t, d)
             m = latest.get("m")
             pursuer = None
@@ -171,11 +198,15 @@ def run_pursuer(cfg: dict, stop: threading.Event) -> int:
     u = 0.0
     broadcasts = 0
     t_turn = None
+    begun = False
     try:
         while pacer.wait(stop) and not agent.clock.ended.is_set():
             if not agent.clock.started:
                 continue
             t = agent.clock.now()
+            if not begun:
+                agent.begin(t, start)
+                begun = True
             y = agent.estimate(t, u)
             u = script.u(y, u != 0.0)
             if u != 0.0 and t_turn is None:

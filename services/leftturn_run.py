@@ -156,9 +156,14 @@ def referee(bus, ref: Referee, local: Local, p: dict, stop: threading.Event, dea
     local.write_pids()  # for fault injection
     wall0 = time.monotonic()
     outcome, t_end, min_sep, last_t, last_status = None, None, math.inf, -1.0, 0.0
+    next_clock = wall0 + 1.0
     while not stop.is_set():
         if local.sup.poll(False):
             local.write_pids()
+        if time.monotonic() >= next_clock:  # for services that (re)start mid-game
+            next_clock += 1.0
+            t_game = p["speedup"] * (time.monotonic() - wall0)
+            bus.publish("event", lambda h: M.GameEvent(h, "start", {"t_game": t_game}))
         lt = ref.latest()
         if lt is not None:
             (te, *e), (tp, *y) = lt

@@ -78,6 +78,7 @@ class ScenarioClock:
     def __init__(self, speedup: float = 1.0) -> None:
         self.speedup = speedup
         self.t0: float | None = None
+        self.late = False  # joined a game already under way (a restarted service)
         self.ended = threading.Event()
         self.end_detail: dict = {}
 
@@ -90,7 +91,11 @@ class ScenarioClock:
 
     def on_event(self, m) -> None:
         if m.kind == "start" and self.t0 is None:
-            self.t0 = time.monotonic()
+            # the referee repeats the start with how long ago it was: a service restarted
+            # mid-game picks up the game's clock (to the one-way latency) instead of t = 0
+            ago = float(m.detail.get("t_game", 0.0)) / self.speedup
+            self.t0 = time.monotonic() - ago
+            self.late = ago > 0.0
         elif m.kind == "end":
             self.end_detail = dict(m.detail)
             self.ended.set()

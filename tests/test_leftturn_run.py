@@ -47,10 +47,8 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
         assert "Traceback" not in (out / f"irobot-{r}.log").read_text()
 
 
-def test_left_turn_survives_a_killed_driver(tmp_path):
-    """SIGKILL the evader's OI driver mid-maneuver: the robot keeps its last wheel speeds (as a
-    real one would), the supervisor restarts the driver, which must take over the robot it finds
-    in Safe mode and streaming at the first attempt; the maneuver is still decided."""
+def _run_and_kill(tmp_path, victim, after_s=4.0):
+    """Start the scenario, SIGKILL one node `after_s` into the game, let it finish."""
     import os
     import signal
     import time
@@ -64,17 +62,34 @@ def test_left_turn_survives_a_killed_driver(tmp_path):
         while not (out / "pids.json").exists() and time.monotonic() < end:
             time.sleep(0.1)
         assert (out / "pids.json").exists(), "the run never started"
-        time.sleep(4.0)  # ~30 s into the scenario, before the pursuer's turn is broadcast
-        os.kill(json.loads((out / "pids.json").read_text())["irobot-evader"], signal.SIGKILL)
+        time.sleep(after_s)
+        os.kill(json.loads((out / "pids.json").read_text())[victim], signal.SIGKILL)
         stdout, stderr = p.communicate(timeout=240)
     finally:
         if p.poll() is None:
             p.kill()
     assert p.returncode == 0, stdout[-2000:] + stderr[-2000:]
     rep = json.loads((out / "report.json").read_text())
-    assert rep["restarts"]["irobot-evader"] == 1 and rep["failed"] == []
+    assert rep["restarts"][victim] == 1 and rep["failed"] == []
     assert rep["outcome"] in ("success", "collision", "left_road")
+    return out, rep
+
+
+def test_left_turn_survives_a_killed_driver(tmp_path):
+    """SIGKILL the evader's OI driver mid-maneuver: the robot keeps its last wheel speeds (as a
+    real one would), the supervisor restarts the driver, which must take over the robot it finds
+    in Safe mode and streaming at the first attempt; the maneuver is still decided."""
+    out, rep = _run_and_kill(tmp_path, "irobot-evader")
     assert rep["drivers"]["evader"]["frames"] > 100  # the restarted driver streamed
+
+
+def test_left_turn_survives_a_killed_agent(tmp_path):
+    """SIGKILL the evader's agent mid-maneuver: its restart picks up the game clock from the
+    referee's repeated start, its EKF from the driver's odometry, and it drives again."""
+    out, rep = _run_and_kill(tmp_path, "lt-evader")
+    st = json.loads((out / "lt-evader.json").read_text())
+    assert st["joined_late"] is True and st["ranges_used"] > 50 and st["plan_ms"]["n"] > 0
+    assert rep["ekf_error_m"]["evader"]["p99"] < 0.1
 
 
 @pytest.mark.parametrize("args,msg", [(["--speedup", "50"], "--speedup"),
