@@ -50,14 +50,14 @@ class Agent:
     r: float  # turn radius (m)
     meas_period: float
     n_beacons: int
+    start: np.ndarray  # the known start pose (Sec. 7.4.2)
     pending: list = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
+    begun: bool = False
     t_last: float = 0.0
     t_ranges: float = 0.0
     stale: int = 0
     ranges_used: int = 0
-    errors: list = field(default_factory=list)
-
     rejected_ranges: int = 0
     odometry: M.RobotState | None = None  # the driver's latest, for a restart mid-game
 
@@ -65,11 +65,13 @@ class Agent:
         with self.lock:
             self.pending.append(m)
 
-    def begin(self, t: float, start: np.ndarray) -> None:
-        """The first tick of the game. On time: from the known start pose (Sec. 7.4.2). Late
-        (this agent was restarted): from the driver's odometry mapped from the start pose if
-        the driver has been up since the start, else from the start pose with a covariance
-        the ranges can pull in from anywhere in the room."""
+    def _begin(self, t: float) -> None:
+        """The first tick of the game. On time: from the known start pose. Late (this agent
+        was restarted): from the driver's odometry mapped from the start pose if the driver
+        has been up since the start, else from the start pose with a covariance the ranges
+        can pull in from anywhere in the room."""
+        start = self.start
+        self.begun = True
         self.t_last = self.t_ranges = t
         if not self.clock.late:
             self.ekf.init(start, std=(0.02, 0.02, 0.03))
@@ -82,6 +84,8 @@ class Agent:
             log.warning("joined at t = %.1f s without odometry: EKF from scratch", t)
 
     def estimate(self, t: float, d_prev: float) -> np.ndarray:
+        if not self.begun:
+            self._begin(t)
         self.ekf.dT = max(t - self.t_last, 0.0)
         self.t_last = t
         self.ekf.predict(d_prev)
@@ -115,18 +119,19 @@ class Agent:
                                                              float(u)))
 
 
-def _setup(cfg: dict, name: str, v: float, r: float) -> tuple[Agent, Pacer, np.ndarray]:
+def _setup(cfg: dict, name: str, v: float, r: float) -> tuple[Agent, Pacer]:
     p = cfg["params"]
     clock = ScenarioClock(float(p.get("speedup", 1.0)))
     hmap = load_map(p["cricket_map"])
     ekf = RobotEKF(v, r, float(p["dT"]), hmap)
     start = np.asarray(p["start"][name], dtype=float)
     bus = Bus(f"lt-{name}", cfg["game"], cfg["bus"])
-    agent = Agent(name, bus, clock, ekf, v, r, float(p["meas_period"]), hmap.table.shape[0])
+    agent = Agent(name, bus, clock, ekf, v, r, float(p["meas_period"]), hmap.table.shape[0],
+                  start)
     bus.subscribe("event", clock.on_event)
     bus.subscribe(f"robot/{name}/ranges", agent.on_ranges)
     bus.subscribe(f"robot/{name}/robot", lambda m: setattr(agent, "odometry", m))
-    return agent, Pacer(float(p["dT"]) / clock.speedup), start
+    return agent, Pacer(float(p["dT"]) / clock.speedup)
 
 
 def _finish(cfg: dict, agent: Agent, pacer: Pacer, extra: dict) -> None:
@@ -145,7 +150,8 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
     p = cfg["params"]
     game = Game(p["vp"], p["ve"], p["rp"], p["l"])
     vf = scenario_value(game.vp, game.ve, game.r, game.l)
-    agent, pacer, start = _setup(cfg, "evader", game.ve, float(p["re"]))
+    agent, pacer = _setup(cfg, "evader", game.ve, float(p["re"]))
+    start = agent.start
     far = Pose(start[0] + 4.0, start[1] + 1.0, -np.pi / 2)
     plan_path(start, far, -1.0, vf, game, agent.r)  # warm-up before the game starts
     evasion = Evasion(game, vf, agent.r, float(p["plan_every_s"]),
@@ -160,15 +166,11 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
     agent.bus.subscribe("fault", on_fault)
     d = 0.0
     broadcasts = 0
-    begun = False
     try:
         while pacer.wait(stop) and not agent.clock.ended.is_set():
             if not agent.clock.started:
                 continue
             t = agent.clock.now()
-            if not begun:
-                agent.begin(t, start)
-                begun = True
             x = agent.estimate(t, d)
             m = latest.get("m")
             pursuer = None
@@ -190,7 +192,8 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
 
 def run_pursuer(cfg: dict, stop: threading.Event) -> int:
     p = cfg["params"]
-    agent, pacer, start = _setup(cfg, "pursuer", float(p["vp"]), float(p["rp"]))
+    agent, pacer = _setup(cfg, "pursuer", float(p["vp"]), float(p["rp"]))
+    start = agent.start
     script = LeftTurn(float(p["turn_x1"]))
     heard = {"n": 0}
     agent.bus.subscribe("fault", lambda m: heard.__setitem__("n", heard["n"] + 1)
@@ -198,15 +201,11 @@ def run_pursuer(cfg: dict, stop: threading.Event) -> int:
     u = 0.0
     broadcasts = 0
     t_turn = None
-    begun = False
     try:
         while pacer.wait(stop) and not agent.clock.ended.is_set():
             if not agent.clock.started:
                 continue
             t = agent.clock.now()
-            if not begun:
-                agent.begin(t, start)
-                begun = True
             y = agent.estimate(t, u)
             u = script.u(y, u != 0.0)
             if u != 0.0 and t_turn is None:
