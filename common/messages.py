@@ -54,7 +54,8 @@ class EvaderMeasurement:
 
 @dataclass(frozen=True)
 class SpeedEstimate:
-    """v_hat_e (Eq. 6.21) with its variance, and the filtered position, Sec. 6.3.2."""
+    """v_hat_e (Eq. 6.21, averaged over ~1 s by the pursuer) with the variance of the
+    instantaneous value, and the filtered position, Sec. 6.3.2."""
     hdr: Header
     t: float
     ve_hat: float

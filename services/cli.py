@@ -67,17 +67,19 @@ def _build() -> argparse.ArgumentParser:
         s.add_argument("--repeat", type=_positive(int), default=1)
         s.add_argument("--out", type=Path, required=True)
     run = sub.add_parser("run", help="play the Sec. 6.5.1 game, every service its own process")
-    run.add_argument("--x0", type=float, nargs=2, default=(2.0, 0.0), metavar=("X1", "X2"))
+    # scenario-specific options default to None so that one given to the other scenario is
+    # an error, not silently ignored
+    run.add_argument("--x0", type=float, nargs=2, metavar=("X1", "X2"), help="pursuit (2 0)")
     run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--grid", type=_positive(int), default=51)
-    run.add_argument("--case", choices=("i", "ii", "iii"), default="iii")
+    run.add_argument("--grid", type=_positive(int), help="pursuit (51)")
+    run.add_argument("--case", choices=("i", "ii", "iii"), help="pursuit (iii)")
     run.add_argument("--headless", action="store_true")
     run.add_argument("--out", type=Path)
-    run.add_argument("--time-limit", type=_positive(float), default=60.0)
+    run.add_argument("--time-limit", type=_positive(float), help="pursuit (60 s)")
     run.add_argument("--scenario", choices=("pursuit", "left-turn"), default="pursuit",
                      help="pursuit: the Sec. 6.5.1 game; left-turn: Ch. 7 on two simulated robots")
-    run.add_argument("--speedup", type=_positive(float), default=1.0,
-                     help="left-turn: robots drive this many times faster (<= 12)")
+    run.add_argument("--speedup", type=_positive(float),
+                     help="left-turn: robots drive this many times faster (<= 12; 1)")
     run.add_argument("--turn-x1", type=float, help="left-turn: where the pursuer turns (m); "
                      "default drawn from --seed in [4.5, 5.35]")
     ex = sub.add_parser("experiment", help="batch experiments (no wall clock)")
@@ -182,6 +184,13 @@ def _robot_sim(args) -> int:
     return 0
 
 
+def _only_for(args, scenario: str, names: tuple) -> None:
+    given = [n for n in names if getattr(args, n) is not None]
+    if given:
+        opts = ", ".join("--" + n.replace("_", "-") for n in given)
+        raise UsageError(f"{opts} only for --scenario {scenario}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _build()
     try:
@@ -197,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"{summary['median_s']:.3f} s)")
         elif args.cmd == "run" and args.scenario == "left-turn":
             from .leftturn_run import run_left_turn
-            code, run_dir = run_left_turn(args.seed, args.speedup, args.turn_x1,
+            _only_for(args, "pursuit", ("x0", "grid", "case", "time_limit"))
+            code, run_dir = run_left_turn(args.seed, args.speedup or 1.0, args.turn_x1,
                                           str(args.out) if args.out else None, args.headless)
             if not (run_dir / "report.json").exists():
                 return code  # not started; the reason is already on stderr
@@ -209,11 +219,13 @@ def main(argv: list[str] | None = None) -> int:
             return code
         elif args.cmd == "run":
             from .launcher import run_game
-            if args.time_limit > 3600:
+            _only_for(args, "left-turn", ("speedup", "turn_x1"))
+            time_limit = 60.0 if args.time_limit is None else args.time_limit
+            if time_limit > 3600:
                 raise UsageError("--time-limit is at most 3600 s")
-            code, run_dir = run_game(tuple(args.x0), args.seed, args.grid, args.case,
-                                     args.headless, str(args.out) if args.out else None,
-                                     args.time_limit)
+            code, run_dir = run_game(tuple(args.x0 or (2.0, 0.0)), args.seed, args.grid or 51,
+                                     args.case or "iii", args.headless,
+                                     str(args.out) if args.out else None, time_limit)
             if not (run_dir / "report.json").exists():
                 return code  # not started; the reason is already on stderr
             rep = json.loads((run_dir / "report.json").read_text())

@@ -251,6 +251,9 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
             signal.signal(s, h)
     report = build_report(run_dir, rec, p, sup)
     (run_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
+    with rec.lock:  # truth rows (t, x1, x2, u, d), estimate rows (t, ve_hat)
+        np.savez(run_dir / "trajectories.npz", truth=np.array(rec.truth).reshape(-1, 5),
+                 estimates=np.array(rec.estimates).reshape(-1, 2))
     try:
         draw(run_dir, rec, p)
     except Exception as exc:  # a picture must not lose the report

@@ -1,5 +1,6 @@
 """The pursuer (Sec. 6.3.2, 6.3.4): Kalman filter on the evader measurements (filterpy,
-Eq. 6.11-6.19, gamma = 10, lambda = 40), the speed estimate of Eq. 6.21, and the switched law on
+Eq. 6.11-6.19, gamma = 10, lambda = 40), the speed estimate of Eq. 6.21 averaged over about 1 s
+(SpeedAverage), and the switched law on
 the latest partition. Information cases of Sec. 6.5.2: (i) perfect, u from V*; (ii) true position
 in the law, estimated speed; (iii) estimated position and speed (default)."""
 
@@ -68,6 +69,24 @@ def speed_estimate(kf: KalmanFilter) -> tuple[float, float]:
     return s, float(n @ kf.P[2:, 2:] @ n)
 
 
+class SpeedAverage:
+    """ve is a constant parameter of the game (Sec. 6.3.2), but |f_E estimate| of Eq. 6.21
+    swings with the measurement noise (zeta = 0.3: p95 1.5-1.7, max 1.9 for ve = 1), and above
+    about 1.6 sigma_2 covers most of the grid: the pursuer turns away from far-off evaders and
+    can lose the game (measured). So the published v_hat is a running mean of Eq. 6.21 that
+    becomes an exponential average with time constant `tau_s` after the first tau_s."""
+
+    def __init__(self, tau_s: float, dT: float) -> None:
+        self.alpha = min(1.0, dT / tau_s) if tau_s > 0 else 1.0
+        self.n = 0
+        self.value = 0.0
+
+    def update(self, v: float) -> float:
+        self.n += 1
+        self.value += max(1.0 / self.n, self.alpha) * (v - self.value)
+        return self.value
+
+
 def run(cfg: dict, stop: threading.Event) -> int:
     p = cfg["params"]
     game = Game(p["vp"], p["ve"], p["r"], p["l"])
@@ -76,6 +95,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     case = str(p.get("case", "iii"))
     dT = float(p.get("dT", 0.1))
     kf = make_filter(dT, p.get("kf_gamma", 10.0), p.get("kf_lambda", 40.0))
+    speed = SpeedAverage(float(p.get("ve_tau_s", 1.0)), dT)
     state = {"partition": initial_partition(game, grid), "version": 0, "u": 0.0, "truth": None,
              "started": False, "used": 0}
     vf = None
@@ -111,7 +131,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
             else:
                 predict_with(kf, game, state["u"], dT)
                 kf.update(np.array([m.z1, m.z2]))
-            ve_hat, var = speed_estimate(kf)
+            ve_raw, var = speed_estimate(kf)
+            ve_hat = speed.update(ve_raw)
             xh = kf.x.reshape(-1)[:2].copy()
             truth = state["truth"]
             part = state["partition"]

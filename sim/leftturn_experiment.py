@@ -6,7 +6,8 @@ takes evasive action from the start of the game"; turn="random": the pursuer tur
 uniform in x1 in [4.5, 5.35] and the evader learns of it from the fault broadcast, as in the
 real-time run. guard=False drops the planner's clearance term (Eq. 7.41 as printed). The success
 fraction with a Wilson 95 % interval goes to DIR/region.json, the map of outcomes to
-DIR/region.png.
+DIR/region.png (Fig. 7.8), and V_-hc in absolute coordinates at the pursuer's start pose to
+DIR/value.png (Fig. 7.7).
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.game import Pose, to_reduced
+from ..common.leftturn import scenario_value
 from ..common.planner import PlannerConfig
 from .leftturn_sim import Scenario, simulate
 
@@ -67,9 +70,56 @@ def run(samples: int, seed: int, out: Path, progress: bool = True, turn: str = "
                         for o in ("success", "collision", "left_road", "timeout")},
            "runs": rows}
     out.mkdir(parents=True, exist_ok=True)
+    X1, X2, V = value_map(Scenario())
+    road = (X2 >= 0.0) & (X2 <= 2.14)
+    res["v_minus_hc_finite_on_road"] = float(np.isfinite(V[road]).mean())
     (out / "region.json").write_text(json.dumps(res, indent=1))
+    _draw_value(X1, X2, V, Scenario(), out / "value.png")
     _draw(rows, out / "region.png", res)
     return res
+
+
+def value_map(sc: Scenario, n1: int = 117, n2: int = 81) -> tuple:
+    """Fig. 7.7: V_-hc(Y(x, y(t0))), the value of Prop. 5 in absolute coordinates x for the
+    pursuer at its start pose (inf where the evader cannot reach T_E; NaN outside the grid)."""
+    vf = scenario_value(sc.vp, sc.ve, sc.rp, sc.l)
+    pose = Pose(*sc.pursuer0)
+    X1, X2 = np.meshgrid(np.linspace(0.0, 5.8, n1), np.linspace(-1.0, 3.0, n2), indexing="ij")
+    V = np.full(X1.shape, np.nan)
+    for i in range(n1):
+        for j in range(n2):
+            z = to_reduced(np.array([X1[i, j], X2[i, j]]), pose)
+            if vf.grid.contains(z):
+                V[i, j] = vf.grid.interpolate(vf.V, z)
+    return X1, X2, V
+
+
+def _draw_value(X1, X2, V, sc: Scenario, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
+    shown = np.where(np.isfinite(V), V, np.nan)
+    im = ax.pcolormesh(X1, X2, shown, shading="auto", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="V_-hc (s): time for the evader to reach T_E")
+    if np.isinf(V).any():
+        ax.contourf(X1, X2, np.isinf(V).astype(float), levels=[0.5, 1.5], colors=["k"])
+    for y in (0.0, 1.07, 2.14):
+        ax.axhline(y, color="w", lw=0.8, ls="-" if y != 1.07 else "--")
+    y1, y2, _ = sc.pursuer0
+    t = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(y1 + sc.l * np.cos(t), y2 + sc.l * np.sin(t), "r-", lw=1)
+    for c in (y2 + sc.rp, y2 - sc.rp):  # the turn discs of a pursuer heading -x1
+        ax.plot(y1 + sc.rp * np.cos(t), c + sc.rp * np.sin(t), "w:", lw=0.8)
+    ax.set_xlim(X1.min(), X1.max())
+    ax.set_ylim(X2.min(), X2.max())
+    ax.set_aspect("equal")
+    ax.set_xlabel("x1 (m)")
+    ax.set_ylabel("x2 (m)")
+    ax.set_title("Fig. 7.7-like: V_-hc at the pursuer's start pose (black: infinite)")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def _draw(rows: list, path: Path, res: dict) -> None:

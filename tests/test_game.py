@@ -56,3 +56,14 @@ def test_capture_condition_formula():
     assert capture_threshold_l(g) == pytest.approx(math.sqrt(0.75) + math.asin(0.5) - 1)
     assert not isaacs_capture_condition(Game(2.0, 1.0, 1.0, 0.3))
     assert not isaacs_capture_condition(Game(1.0, 1.0, 1.0, 5.0))
+
+
+def test_speed_average_follows_a_constant_and_damps_spikes():
+    from swerve.services.pursuer import SpeedAverage
+    avg = SpeedAverage(tau_s=1.0, dT=0.1)
+    assert avg.update(0.7) == 0.7  # a running mean at first: no start-up bias towards 0
+    rng = np.random.default_rng(0)
+    out = [avg.update(1.0 + 0.3 * rng.standard_normal()) for _ in range(300)]
+    assert abs(np.mean(out[100:]) - 1.0) < 0.05 and np.std(out[100:]) < 0.12
+    before = avg.value
+    assert avg.update(1.9) - before < 0.1 * (1.9 - before) + 1e-9  # one spike moves it by alpha

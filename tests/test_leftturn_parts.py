@@ -161,6 +161,9 @@ def test_region_experiment_cli(tmp_path):
     assert lo <= res["success_fraction"] <= hi
     assert sum(res["outcomes"].values()) == 4
     assert (tmp_path / "region.png").stat().st_size > 10_000
+    # Fig. 7.7: V_-hc finite on the road except around T_P (Sec. 7.4.1)
+    assert (tmp_path / "value.png").stat().st_size > 10_000
+    assert 0.9 < res["v_minus_hc_finite_on_road"] < 1.0
     bad = subprocess.run([sys.executable, "-m", "swerve.services.cli", "experiment",
                           "left-turn-region", "--samples", "0", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=60)

@@ -93,7 +93,13 @@ def test_left_turn_survives_a_killed_agent(tmp_path):
 
 
 @pytest.mark.parametrize("args,msg", [(["--speedup", "50"], "--speedup"),
-                                      (["--turn-x1", "9"], "--turn-x1")])
+                                      (["--turn-x1", "9"], "--turn-x1"),
+                                      (["--case", "i"], "--case only for --scenario pursuit")])
 def test_left_turn_bad_input(tmp_path, args, msg):
     p = _swerve("run", "--scenario", "left-turn", "--out", str(tmp_path), *args, timeout=60)
     assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr
+
+
+def test_pursuit_rejects_left_turn_options(tmp_path):
+    p = _swerve("run", "--speedup", "4", "--out", str(tmp_path), timeout=60)
+    assert p.returncode == 2 and "--speedup only for --scenario left-turn" in p.stderr
