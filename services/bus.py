@@ -152,17 +152,18 @@ class Bus:
 
     def alive(self, timeout: float = 1.0) -> list[str]:
         replies = self.session.liveliness().get(self.key("alive/*"), timeout=timeout)
-        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok)
+        # a token can answer through more than one route: each service once
+        return sorted({str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok})
 
     def alive_scoped(self, timeout: float = 1.0) -> list[str]:
         """Every live service of the game, scoped ones as "robot/evader/irobot"."""
         replies = self.session.liveliness().get(self.key("**/alive/*"), timeout=timeout)
         prefix = f"swerve/{self.game}/"
-        out = []
+        out = set()
         for r in replies:
             if r.ok:
                 scope, _, svc = str(r.ok.key_expr)[len(prefix):].rpartition("alive/")
-                out.append(scope + svc)
+                out.add(scope + svc)
         return sorted(out)
 
     def stats_dict(self) -> dict:
