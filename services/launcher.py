@@ -16,6 +16,7 @@ import threading
 import time
 import tomllib
 from dataclasses import dataclass, field
+from typing import Callable
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,18 @@ EXIT_OK, EXIT_USAGE, EXIT_SERVICE_FAILED, EXIT_NOT_READY = 0, 2, 3, 4
 
 class LaunchError(SwerveError, RuntimeError):
     pass
+
+
+def catch_stop_signals() -> tuple[threading.Event, Callable[[], None]]:
+    """SIGINT/SIGTERM set the returned event (a clean stop); call the second to restore the
+    handlers that were there before."""
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    return stop, restore
 
 
 def free_port() -> int:
@@ -202,8 +215,7 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
     (run_dir / "bus.json").write_text(json.dumps({"game": game_id, "bus": bus_cfg}))
     procs = _service_procs(SERVICES, run_dir, game_id, bus_cfg, p)
     sup = Supervisor(procs)
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop, restore_signals = catch_stop_signals()
     rec = Recorder()
     bus = None
     code = EXIT_OK
@@ -247,8 +259,7 @@ def run_game(x0=(2.0, 0.0), seed: int = 0, grid: int = 51, case: str = "iii",
             write_stats(run_dir, "launcher", {"messages": bus.stats_dict()})
             bus.close()
         router.close()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals()
     report = build_report(run_dir, rec, p, sup)
     (run_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
     with rec.lock:  # truth rows (t, x1, x2, u, d), estimate rows (t, ve_hat)
@@ -464,9 +475,8 @@ def run_launch(graph_path: str, machine: str, out: str | None = None,
     p = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, **g.params}
     procs = _service_procs(g.nodes_on(machine), run_dir, g.game, bus_cfg, p)
     sup = Supervisor(procs)
-    stop = threading.Event()
+    stop, restore_signals = catch_stop_signals()
     ended = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     bus = None
     try:
         sup.start_all()
@@ -496,6 +506,5 @@ def run_launch(graph_path: str, machine: str, out: str | None = None,
         if bus is not None:
             bus.close()
         router.close()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals()
     return EXIT_SERVICE_FAILED if sup.failed else EXIT_OK

@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -29,7 +28,7 @@ from ..common import messages as M
 from ..common.road import judge
 from ..sim.cricket import CricketSystem
 from .launcher import (EXIT_NOT_READY, EXIT_OK, EXIT_SERVICE_FAILED, LaunchError, Proc,
-                       Supervisor, free_port, print_peers, service_proc)
+                       Supervisor, catch_stop_signals, free_port, print_peers, service_proc)
 from .leftturn_report import ROBOTS, Referee, build_report, save
 
 NODES = ("world-evader", "world-pursuer", "irobot-evader", "irobot-pursuer", "lt-evader",
@@ -195,10 +194,6 @@ def referee(bus, ref: Referee, local: Local, p: dict, stop: threading.Event, dea
     return outcome, t_end, min_sep, wall_s
 
 
-def _signals(stop: threading.Event) -> dict:
-    return {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-
-
 def _await_stats(ref: Referee, local: Local, timeout: float = 15.0) -> None:
     """Remote nodes report their stats by event as they stop; local ones leave files."""
     mine = {pr.name for pr in local.sup.procs}
@@ -235,8 +230,7 @@ def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = N
     bus_cfg = {"mode": "client", "connect": [f"tcp/127.0.0.1:{port}"]}
     (run_dir / "bus.json").write_text(json.dumps({"game": game_id, "bus": bus_cfg}))
     local = Local.build(list(NODES), run_dir, game_id, bus_cfg, p)
-    stop = threading.Event()
-    old = _signals(stop)
+    stop, restore_signals = catch_stop_signals()
     ref = Referee(p["l"])
     bus = result = None
     try:
@@ -252,8 +246,7 @@ def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = N
         if bus is not None:
             bus.close()
         router.close()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals()
     if result is None:
         return EXIT_NOT_READY, run_dir
     return _finish(run_dir, ref, p, local, result), run_dir
@@ -287,8 +280,7 @@ def launch_left_turn(g, machine: str, run_dir: Path, router_cfg, bus_cfg: dict,
     p["cricket_map"] = calibrate(run_dir, p["seed"])
     router = zenoh.open(router_cfg)
     local = Local.build(g.nodes_on(machine), run_dir, g.game, bus_cfg, p)
-    stop = threading.Event()
-    old = _signals(stop)
+    stop, restore_signals = catch_stop_signals()
     ref = Referee(p["l"])
     bus = result = None
     code = EXIT_OK
@@ -317,8 +309,7 @@ def launch_left_turn(g, machine: str, run_dir: Path, router_cfg, bus_cfg: dict,
         if bus is not None:
             bus.close()
         router.close()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals()
     if result is not None:
         code = _finish(run_dir, ref, p, local, result)
     return EXIT_SERVICE_FAILED if local.sup.failed else code
