@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .game import Game, Pose, to_reduced
+from .game import Game, Pose, in_turn_discs, to_reduced
 from .planner import PlannerConfig, plan_path
 from .road import ROAD_X2
 from .solvers import ValueFunction
@@ -34,11 +34,9 @@ class LeftTurn:
         return -1.0 if turning or y[0] <= self.turn_x1 else 0.0
 
 
-def in_turn_discs(z: np.ndarray, game: Game) -> bool:
+def in_te(z: np.ndarray, game: Game) -> bool:
     """z in T_E (the pursuer's turn discs, Eq. 7.18) and outside the collision ball T_P."""
-    r = game.r
-    inside = (z[0] - r) ** 2 + z[1] ** 2 < r * r or (z[0] + r) ** 2 + z[1] ** 2 < r * r
-    return bool(inside and math.hypot(z[0], z[1]) > game.l)
+    return bool(in_turn_discs(z[0], z[1], game.r)) and math.hypot(z[0], z[1]) > game.l
 
 
 @dataclass
@@ -61,7 +59,7 @@ class Evasion:
         x = np.asarray(x, dtype=float)
         if pursuer is not None:
             z = to_reduced(x[:2], pursuer)
-            if self.t_star is None and in_turn_discs(z, self.game):
+            if self.t_star is None and in_te(z, self.game):
                 self.t_star = t
                 self.next_plan = t  # Prop. 6: switch to the lane law now
             ahead = (np.array([math.sin(x[2]), math.cos(x[2])])

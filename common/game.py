@@ -71,6 +71,13 @@ def capture_threshold_l(game: Game) -> float:
     return game.r * (math.sqrt(1.0 - g * g) + math.asin(g) - 1.0)
 
 
+def in_turn_discs(x1, x2, r: float, radius: float | None = None):
+    """Inside either disc of `radius` (default r: the turn circles) about the pursuer's turn
+    centres (+-r, 0) in reduced coordinates; scalars or arrays."""
+    rad = r if radius is None else radius
+    return ((x1 - r) ** 2 + x2 ** 2 < rad * rad) | ((x1 + r) ** 2 + x2 ** 2 < rad * rad)
+
+
 @dataclass(frozen=True)
 class Pose:
     """Pursuer pose in absolute coordinates (Eq. 7.2): position and heading y3."""

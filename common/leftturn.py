@@ -12,15 +12,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from .game import Game
+from .game import Game, in_turn_discs
 from .grid import Controls, Grid
 from .solvers import ValueFunction, solve_hjb
 
 
 def turn_discs(game: Game, grid: Grid) -> np.ndarray:
-    X1, X2 = grid.mesh()
-    r = game.r
-    return ((X1 - r) ** 2 + X2 ** 2 < r * r) | ((X1 + r) ** 2 + X2 ** 2 < r * r)
+    return in_turn_discs(*grid.mesh(), game.r)
 
 
 def collision_ball(game: Game, grid: Grid) -> np.ndarray:

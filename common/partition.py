@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InvalidParameter
-from .game import Game
+from .game import Game, in_turn_discs
 from .grid import Controls, Grid
 from .laws import LIBRARY, LOOKAHEAD_S, law_grid, law_index
 from .solvers import ValueFunction, solve_hjb, target_mask
@@ -62,12 +62,10 @@ def initial_partition(game: Game, grid: Grid, lookahead: float = LOOKAHEAD_S) ->
     comes within |r - rho| of the pursuer, rho its distance to the centre, so it is captured
     exactly when rho >= r - l: the discs are what the min-distance law cannot capture.
     """
-    X1, X2 = grid.mesh()
     labels = np.full((grid.n, grid.n), SIGMA1, dtype=np.int8)
     rad = game.r - game.l
     if rad > 0:
-        for c in (game.r, -game.r):
-            labels[(X1 - c) ** 2 + X2 ** 2 < rad * rad] = SIGMA2
+        labels[in_turn_discs(*grid.mesh(), game.r, rad)] = SIGMA2
     labels[target_mask(game, grid)] = SIGMA0
     return Partition(grid, labels, ("min_distance", "max_distance"), lookahead)
 

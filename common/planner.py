@@ -27,7 +27,7 @@ import numpy as np
 
 from .game import Game, Pose, pursuer_step
 from .solvers import ValueFunction
-from .tracking import Path, integrate_path
+from .tracking import Path, rollout
 
 
 @dataclass(frozen=True)
@@ -68,30 +68,6 @@ def _v_at(vf: ValueFunction, z: np.ndarray, big: float) -> np.ndarray:
     return np.where(inside, v, 0.0)
 
 
-def _rollout(x0: np.ndarray, d: np.ndarray, ve: float, re: float, dt: float,
-             substeps: int) -> np.ndarray:
-    """Eq. 7.24 for every candidate at once: d (K, steps) -> positions (K, steps + 1, 2), the
-    same exact arcs as `integrate_path`."""
-    K, steps = d.shape
-    x = np.tile(np.asarray(x0, float), (K, 1))
-    out = np.empty((K, steps + 1, 2))
-    out[:, 0] = x[:, :2]
-    h = dt / substeps
-    for k in range(steps):
-        w = ve * d[:, k] / re
-        turn = np.abs(w) >= 1e-12
-        ws = np.where(turn, w, 1.0)
-        for _ in range(substeps):
-            th1 = x[:, 2] + w * h
-            x[:, 0] += np.where(turn, ve / ws * (np.cos(x[:, 2]) - np.cos(th1)),
-                                ve * h * np.sin(x[:, 2]))
-            x[:, 1] += np.where(turn, ve / ws * (np.sin(th1) - np.sin(x[:, 2])),
-                                ve * h * np.cos(x[:, 2]))
-            x[:, 2] = th1
-        out[:, k + 1] = x[:, :2]
-    return out
-
-
 def plan_path(x0: np.ndarray, pursuer: Pose | None, u_pursuer: float,
               vf: ValueFunction | None, game: Game, re: float,
               cfg: PlannerConfig = PlannerConfig()) -> Plan:
@@ -101,7 +77,8 @@ def plan_path(x0: np.ndarray, pursuer: Pose | None, u_pursuer: float,
     dt = cfg.horizon_s / cfg.steps
     seqs = np.array(list(itertools.product(cfg.levels, repeat=cfg.segments)))
     d = np.repeat(seqs, cfg.steps // cfg.segments, axis=1)
-    ev = _rollout(x0, d, game.ve, re, dt, substeps=2)  # (K, steps + 1, 2)
+    traj = rollout(x0, d, game.ve, re, dt, substeps=2)  # (K, 2 steps + 1, 3)
+    ev = traj[:, ::2, :2]  # one point per step
     vs = np.zeros(ev.shape[:2])
     near = np.zeros(len(seqs), dtype=bool)
     if pursuer is not None:
@@ -123,5 +100,5 @@ def plan_path(x0: np.ndarray, pursuer: Pose | None, u_pursuer: float,
     cost = (cfg.w[0] * vs[:, -1] + cfg.w[1] * rate + cfg.w[2] * lane.mean(axis=1)
             + cfg.big * near)
     k = int(np.argmin(cost))
-    path = integrate_path(np.asarray(x0, float), d[k], game.ve, re, dt, substeps=2)
+    path = Path(traj[k, :, :2].copy(), traj[k, :, 2].copy())
     return Plan(seqs[k].astype(float), path, float(cost[k]), float(vs[k, -1]))

@@ -29,27 +29,36 @@ class Path:
         return np.append(r, r[-1] if r.size else np.inf)
 
 
+def rollout(x0: np.ndarray, d: np.ndarray, ve: float, re: float, dt: float,
+            substeps: int) -> np.ndarray:
+    """Eq. 7.24 by exact arcs for K turn-command sequences at once: d (K, steps), each held for
+    dt -> poses (K, steps * substeps + 1, 3)."""
+    d = np.clip(np.asarray(d, dtype=float), -1.0, 1.0)
+    K, steps = d.shape
+    x = np.tile(np.asarray(x0, dtype=float), (K, 1))
+    out = np.empty((K, steps * substeps + 1, 3))
+    out[:, 0] = x
+    h = dt / substeps
+    for k in range(steps):
+        w = ve * d[:, k] / re
+        turn = np.abs(w) >= 1e-12
+        ws = np.where(turn, w, 1.0)
+        for j in range(substeps):
+            th1 = x[:, 2] + w * h
+            x[:, 0] += np.where(turn, ve / ws * (np.cos(x[:, 2]) - np.cos(th1)),
+                                ve * h * np.sin(x[:, 2]))
+            x[:, 1] += np.where(turn, ve / ws * (np.sin(th1) - np.sin(x[:, 2])),
+                                ve * h * np.cos(x[:, 2]))
+            x[:, 2] = th1
+            out[:, k * substeps + j + 1] = x
+    return out
+
+
 def integrate_path(x0: np.ndarray, d_seq: np.ndarray, ve: float, re: float, dt: float,
                    substeps: int = 10) -> Path:
     """Eq. 7.42: integrate Eq. 7.24 under a piecewise-constant turn command d_seq (|d| <= 1)."""
-    d_seq = np.clip(np.asarray(d_seq, dtype=float), -1.0, 1.0)
-    x = np.asarray(x0, dtype=float).copy()
-    pts, hs = [x[:2].copy()], [x[2]]
-    h = dt / substeps
-    for d in d_seq:
-        for _ in range(substeps):
-            w = ve * d / re
-            if abs(w) < 1e-12:
-                x[0] += ve * h * np.sin(x[2])
-                x[1] += ve * h * np.cos(x[2])
-            else:  # exact arc
-                th1 = x[2] + w * h
-                x[0] += ve / w * (np.cos(x[2]) - np.cos(th1))
-                x[1] += ve / w * (np.sin(th1) - np.sin(x[2]))
-                x[2] = th1
-            pts.append(x[:2].copy())
-            hs.append(x[2])
-    return Path(np.array(pts), np.array(hs))
+    poses = rollout(x0, np.asarray(d_seq, dtype=float)[None, :], ve, re, dt, substeps)[0]
+    return Path(poses[:, :2].copy(), poses[:, 2].copy())
 
 
 def sliding_mode_d(x: np.ndarray, path: Path, re: float, alpha: float = 50.0) -> float:

@@ -65,6 +65,13 @@ class Agent:
         with self.lock:
             self.pending.append(m)
 
+    def ticks(self, pacer: Pacer, stop: threading.Event):
+        """Scenario time at each paced tick of the game: none before its start or after its
+        end (or SIGTERM)."""
+        while pacer.wait(stop) and not self.clock.ended.is_set():
+            if self.clock.started:
+                yield self.clock.now()
+
     def _begin(self, t: float) -> None:
         """The first tick of the game. On time: from the known start pose. Late (this agent
         was restarted): from the driver's odometry mapped from the start pose if the driver
@@ -167,10 +174,7 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
     d = 0.0
     broadcasts = 0
     try:
-        while pacer.wait(stop) and not agent.clock.ended.is_set():
-            if not agent.clock.started:
-                continue
-            t = agent.clock.now()
+        for t in agent.ticks(pacer, stop):
             x = agent.estimate(t, d)
             m = latest.get("m")
             pursuer = None
@@ -202,10 +206,7 @@ def run_pursuer(cfg: dict, stop: threading.Event) -> int:
     broadcasts = 0
     t_turn = None
     try:
-        while pacer.wait(stop) and not agent.clock.ended.is_set():
-            if not agent.clock.started:
-                continue
-            t = agent.clock.now()
+        for t in agent.ticks(pacer, stop):
             y = agent.estimate(t, u)
             u = script.u(y, u != 0.0)
             if u != 0.0 and t_turn is None:

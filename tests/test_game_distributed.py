@@ -12,6 +12,8 @@ import threading
 import time
 from pathlib import Path
 
+from helpers import wait_until
+
 
 REQUIRED = {"captured", "capture_time_s", "update_ms", "latency_ms",
             "e2e_estimate_to_partition_ms", "tick_jitter_ms", "deadline_misses", "messages",
@@ -25,12 +27,7 @@ def swerve_run(out: Path, *extra: str) -> subprocess.Popen:
 
 
 def wait_for(path: Path, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.exists():
-            return True
-        time.sleep(0.1)
-    return False
+    return wait_until(path.exists, timeout, 0.1)
 
 
 def test_game_keeps_pace_and_ends_in_capture(tmp_path):

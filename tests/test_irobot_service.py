@@ -1,27 +1,14 @@
 import signal
-import socket
 import subprocess
 import sys
 import time
 
 from swerve.common import messages as M
 from swerve.services.bus import Bus
+from swerve.services.launcher import free_port
 from swerve.sim.oi_robot_sim import RobotSim
 
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_until(cond, timeout):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
+from helpers import wait_until
 
 
 def test_driver_service_on_the_bus(tmp_path):

@@ -1,20 +1,13 @@
 import json
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from swerve.services.launcher import LaunchError, load_graph
+from swerve.services.launcher import LaunchError, free_port, load_graph
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.parametrize("name", ["two-computer.toml", "one-machine.toml"])

@@ -9,6 +9,8 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import wait_until
+
 
 def _swerve(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "swerve.services.cli", *args],
@@ -58,10 +60,7 @@ def _run_and_kill(tmp_path, victim, after_s=4.0):
                           "--headless", "--out", str(out)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     try:
-        end = time.monotonic() + 120
-        while not (out / "pids.json").exists() and time.monotonic() < end:
-            time.sleep(0.1)
-        assert (out / "pids.json").exists(), "the run never started"
+        assert wait_until((out / "pids.json").exists, 120, 0.1), "the run never started"
         time.sleep(after_s)
         os.kill(json.loads((out / "pids.json").read_text())[victim], signal.SIGKILL)
         stdout, stderr = p.communicate(timeout=240)

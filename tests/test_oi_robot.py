@@ -11,14 +11,7 @@ from swerve.hw.oi_robot import Robot, wrap16
 from swerve.hw.oi_serial import LinkError
 from swerve.sim.oi_robot_sim import RobotSim
 
-
-def wait_until(cond, timeout=2.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return False
+from helpers import wait_until
 
 
 @pytest.fixture(params=["create2", "roomba500", "create"])
