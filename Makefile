@@ -30,6 +30,8 @@ bench: $(STAMP)
 	$(BIN)/python tests/bench/bench_timing.py
 	$(BIN)/python tests/bench/bench_oi.py
 	$(BIN)/python tests/bench/bench_leftturn.py
+	$(BIN)/python tests/bench/bench_planner.py
+	$(BIN)/python tests/bench/bench_speed_estimate.py
 
 clean:
 	rm -rf $(VENV) runs tests/bench/out

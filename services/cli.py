@@ -87,6 +87,7 @@ def _build() -> argparse.ArgumentParser:
     ex.add_argument("--samples", type=_positive(int), default=100)
     ex.add_argument("--turn", choices=("start", "random"), default="start",
                     help="start: Fig. 7.8's setup; random: a random turn point + fault broadcast")
+    ex.add_argument("--clearance", type=_nonneg, help="the planner's margin beyond l (m; 0.15)")
     ex.add_argument("--no-guard", action="store_true",
                     help="drop the planner's clearance term (Eq. 7.41 as printed)")
     ex.add_argument("--seed", type=int, default=0)
@@ -236,8 +237,10 @@ def main(argv: list[str] | None = None) -> int:
             from ..sim.leftturn_experiment import run as run_experiment
             if args.samples > 100000:
                 raise UsageError("--samples is at most 100000")
+            if args.no_guard and args.clearance is not None:
+                raise UsageError("--clearance and --no-guard exclude each other")
             res = run_experiment(args.samples, args.seed, args.out, turn=args.turn,
-                                 guard=not args.no_guard)
+                                 guard=not args.no_guard, clearance=args.clearance)
             lo, hi = res["ci95"]
             print(f"success_fraction={res['success_fraction']:.3f} (95% CI {lo:.3f}-{hi:.3f}, "
                   f"n={res['samples']}) -> {args.out / 'region.json'}")

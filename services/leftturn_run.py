@@ -42,7 +42,8 @@ def alive_name(node: str) -> str:
     return f"robot/{node[7:]}/irobot" if node.startswith("irobot-") else node
 
 
-def scenario_params(seed: int, speedup: float, turn_x1: float | None) -> dict:
+def scenario_params(seed: int, speedup: float, turn_x1: float | None,
+                    clearance: float = 0.25) -> dict:
     """Sec. 7.4's parameters and start poses; the turn point drawn from the seed."""
     if not (0.0 < speedup <= MAX_SPEEDUP):
         raise LaunchError(f"--speedup must be in (0, {MAX_SPEEDUP:g}], got {speedup:g}")
@@ -54,7 +55,7 @@ def scenario_params(seed: int, speedup: float, turn_x1: float | None) -> dict:
             "plan_every_s": 4.0, "meas_period": 0.5, "t_max": 400.0, "turn_x1": tx,
             "speedup": float(speedup), "seed": seed,
             # beyond l: the batch's 0.15 m (true states) plus what the EKFs and the tracker miss
-            "clearance": 0.25,
+            "clearance": float(clearance),
             "start": {"evader": [0.46, 0.53, math.pi / 2], "pursuer": [5.35, 1.58, -math.pi / 2]}}
 
 
@@ -215,12 +216,12 @@ def _finish(run_dir: Path, ref: Referee, p: dict, local: Local, result: tuple) -
 
 def run_left_turn(seed: int = 0, speedup: float = 1.0, turn_x1: float | None = None,
                   out: str | None = None, headless: bool = False,
-                  ready_timeout: float = 120.0) -> tuple[int, Path]:
+                  ready_timeout: float = 120.0, clearance: float = 0.25) -> tuple[int, Path]:
     """Play the scenario once, every node on this machine; returns (exit code, run folder)."""
     from .bus import Bus, session_config
     import zenoh
 
-    p = scenario_params(seed, speedup, turn_x1)
+    p = scenario_params(seed, speedup, turn_x1, clearance)
     run_dir = Path(out) if out else Path("runs") / f"left-turn-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir.mkdir(parents=True, exist_ok=True)
     p["cricket_map"] = calibrate(run_dir, seed)

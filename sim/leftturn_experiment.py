@@ -4,7 +4,8 @@ Evader starts uniform over Omega (its lane, x1 in [0, 3.5], x2 in [0.1, 1.0], he
 road). turn="start" is Fig. 7.8's setup: the pursuer turns (u = -1) from y(t0) and "the evader
 takes evasive action from the start of the game"; turn="random": the pursuer turns at a point
 uniform in x1 in [4.5, 5.35] and the evader learns of it from the fault broadcast, as in the
-real-time run. guard=False drops the planner's clearance term (Eq. 7.41 as printed). The success
+real-time run. guard=False drops the planner's clearance term (Eq. 7.41 as printed); clearance
+replaces its default margin. The success
 fraction with a Wilson 95 % interval goes to DIR/region.json, the map of outcomes to
 DIR/region.png (Fig. 7.8), and V_-hc in absolute coordinates at the pursuer's start pose to
 DIR/value.png (Fig. 7.7).
@@ -40,9 +41,12 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def run(samples: int, seed: int, out: Path, progress: bool = True, turn: str = "start",
-        guard: bool = True) -> dict:
+        guard: bool = True, clearance: float | None = None) -> dict:
     rng = np.random.default_rng(seed)
-    cfg = PlannerConfig() if guard else PlannerConfig(clearance=None)
+    if not guard:
+        cfg = PlannerConfig(clearance=None)
+    else:
+        cfg = PlannerConfig() if clearance is None else PlannerConfig(clearance=clearance)
     rows = []
     t0 = time.monotonic()
     for k in range(samples):
@@ -66,6 +70,7 @@ def run(samples: int, seed: int, out: Path, progress: bool = True, turn: str = "
     lo, hi = wilson(ok, samples)
     res = {"success_fraction": ok / samples, "samples": samples, "ci95": [lo, hi],
            "seed": seed, "omega": OMEGA, "turn": turn, "guard": guard,
+           "clearance": cfg.clearance,
            "outcomes": {o: sum(r["outcome"] == o for r in rows)
                         for o in ("success", "collision", "left_road", "timeout")},
            "runs": rows}

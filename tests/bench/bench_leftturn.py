@@ -1,7 +1,8 @@
 """The left turn in real time (`swerve run --scenario left-turn`) N times: outcome, separation,
 plan time, the agents' tick jitter and misses, and the drive-command latency from the evader's
-agent to its OI driver over the bus. `bench_leftturn.py [RUNS] [SPEEDUP]` (default 3 runs at
-speedup 8, turn points from seeds 1..RUNS). Writes tests/bench/out/leftturn.json.
+agent to its OI driver over the bus. `bench_leftturn.py [RUNS] [SPEEDUP] [CLEARANCE]` (default
+3 runs at speedup 8 and the run's 0.25 m clearance, turn points from seeds 1..RUNS). Writes
+tests/bench/out/leftturn.json.
 """
 
 from __future__ import annotations
@@ -20,10 +21,12 @@ OUT = Path(__file__).parent / "out"
 def main() -> int:
     runs = int(sys.argv[1]) if len(sys.argv) > 1 else 3
     speedup = float(sys.argv[2]) if len(sys.argv) > 2 else 8.0
+    clearance = float(sys.argv[3]) if len(sys.argv) > 3 else 0.25
     rows = []
     for seed in range(1, runs + 1):
         with tempfile.TemporaryDirectory() as tmp:
-            code, run_dir = run_left_turn(seed=seed, speedup=speedup, out=tmp, headless=True)
+            code, run_dir = run_left_turn(seed=seed, speedup=speedup, out=tmp, headless=True,
+                                          clearance=clearance)
             rep = json.loads((run_dir / "report.json").read_text())
             ev = read_stats(run_dir, "lt-evader")
             drv = read_stats(run_dir, "irobot-evader")
@@ -43,7 +46,8 @@ def main() -> int:
               f"{row['drive_latency_ms_p99']:.2f} ms  misses {sum(row['tick_misses'].values())}"
               f"  wall {row['wall_s']:.1f} s", flush=True)
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "leftturn.json").write_text(json.dumps({"speedup": speedup, "runs": rows}, indent=1))
+    (OUT / "leftturn.json").write_text(json.dumps({"speedup": speedup, "clearance": clearance,
+                                                   "runs": rows}, indent=1))
     return 0
 
 
