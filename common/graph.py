@@ -163,7 +163,9 @@ PURSUIT = ScenarioSchema(
                             ("estimate", "u"),
                             (P("kf_gamma", "float", 10.0, 0, 1e6, open_lo=True, doc="Eq. 6.14"),
                              P("kf_lambda", "float", 40.0, 0, 1e6, open_lo=True, doc="Eq. 6.17"),
-                             P("ve_tau_s", "float", 1.0, 0, 60, doc="v_hat average (s)"))),
+                             P("ve_tau_s", "float", 1.0, 0, 60, doc="v_hat average (s)"),
+                             P("partition_stale_s", "float", 1.0, 0, 3600, open_lo=True,
+                               doc="a partition older than this counts as stale (s)"))),
         "evader": NodeKind("evader", ("truth", "event"), ("d",)),
         "control-update": NodeKind(
             "control-update", ("estimate", "event"), ("partition",),

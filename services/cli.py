@@ -138,6 +138,10 @@ def _build() -> argparse.ArgumentParser:
     la.add_argument("graph", type=Path)
     la.add_argument("--machine", required=True)
     la.add_argument("--out", type=Path)
+    la.add_argument("--ready-timeout", type=float, default=120.0, metavar="S",
+                    help="give up (exit 4) after waiting this long for the peers (120 s)")
+    la.add_argument("--node", help="start this one node of the machine alone (joins the "
+                    "machine's router if one runs)")
     svc = sub.add_parser("service", help="run one service process")
     svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader", "irobot",
                                       "world", "lt-evader", "lt-pursuer", "cricket"))
@@ -253,7 +257,7 @@ def _run(args) -> int:
     """`swerve run`: a launch of the scenario's graph (or --graph) on this machine."""
     from ..common.graph import SCHEMAS
     from .graph_loader import SHIPPED, load_graph
-    from .launcher import run
+    from .launcher import outcome_line, run
 
     if args.graph is not None:
         if not args.graph.is_file():
@@ -284,17 +288,9 @@ def _run(args) -> int:
     g = load_graph(path, overrides, node_overrides)
     code, run_dir = run(g, args.out, args.headless,
                         ready_timeout=120.0 if scenario == "left-turn" else 300.0)
-    if not (run_dir / "report.json").exists():
-        return code  # not started; the reason is already on stderr
-    rep = json.loads((run_dir / "report.json").read_text())
-    if scenario == "left-turn":
-        sep = rep["min_separation_m"]
-        print(f"outcome={rep['outcome']} min_separation_m="
-              f"{'-' if sep is None else f'{sep:.3f}'} maneuver_time_s="
-              f"{rep['maneuver_time_s']} report={run_dir / 'report.json'}")
-    else:
-        print(f"captured={rep['captured']} capture_time_s={rep['capture_time_s']} "
-              f"report={run_dir / 'report.json'}")
+    line = outcome_line(run_dir, scenario)
+    if line:  # else not started; the reason is already on stderr
+        print(line)
     return code
 
 
@@ -344,8 +340,12 @@ def main(argv: list[str] | None = None) -> int:
         elif args.cmd == "launch":
             from .graph_loader import load_graph
             from .launcher import launch
+            if not 0 < args.ready_timeout <= 86400:
+                raise UsageError(f"--ready-timeout {args.ready_timeout:g} is out of range "
+                                 f"(0, 86400] s")
             g = load_graph(args.graph)
-            return launch(g, args.machine, args.out)[0]
+            return launch(g, args.machine, args.out, ready_timeout=args.ready_timeout,
+                          node=args.node)[0]
         elif args.cmd == "service":
             from .service import run_service
             if args.config is None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import sys
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,10 +58,41 @@ class Launch:
     write_pids: bool = False
     reason: str | None = None  # why the game ended early (a node failed for good, ...)
     estopped: bool = False  # the operator's e-stop ended it (services/estop)
+    only: str | None = None  # `--node X`: this launch runs that one node
+    started: threading.Event = field(default_factory=threading.Event)  # a start event seen
+    t_start: float | None = None  # monotonic time of the first start event
+    # final stats of nodes on other machines, and their launchers' shares ("launch-<m>"),
+    # as `stats` events bring them (name -> stats)
+    remote: dict = field(default_factory=dict)
+    peers: object = None  # services/peers.Peers on a launch of one machine of several
 
     @property
     def local(self) -> list[Node]:
+        if self.only is not None:
+            return [self.graph.node(self.only)]
         return self.graph.nodes_on(self.machine)
+
+    def stats_of(self, name: str) -> dict:
+        """A node's final stats: its file here, else what its machine sent."""
+        from .runtime import read_stats
+        return read_stats(self.run_dir, name) or self.remote.get(name, {})
+
+    def others(self) -> list[str]:
+        """The other machines that run nodes of the graph."""
+        return sorted({n.machine for n in self.graph.nodes} - {self.machine})
+
+    def wait_remote(self, timeout: float) -> list[str]:
+        """Wait for the final stats of every node on another machine and of the other
+        launchers; returns the names still missing."""
+        mine = {n.name for n in self.graph.nodes_on(self.machine)}
+        need = [n.name for n in self.graph.nodes if n.name not in mine] + \
+            [f"launch-{m}" for m in self.others()]
+        end = time.monotonic() + timeout
+        while True:
+            missing = [n for n in need if n not in self.remote]
+            if not missing or time.monotonic() > end:
+                return missing
+            time.sleep(0.1)
 
     def proc(self, node: Node, params: dict) -> Proc:
         """The supervised process of a node, its config holding its declared topics."""
@@ -85,6 +117,8 @@ class Launch:
         (self.run_dir / "pids.json").write_text(json.dumps(self.sup.pids()))
 
     def start_event(self, detail: dict) -> None:
+        if self.t_start is None:
+            self.t_start = time.monotonic()
         self.bus.publish("event", lambda h: M.GameEvent(h, "start", detail))
 
     def end_event(self, detail: dict) -> None:

@@ -5,7 +5,8 @@ deploy/left-turn.toml or `--graph` -- on this machine, with a free port and a fr
 The launch is the same for every scenario; what differs is in the scenario's hooks
 (services/hooks: prepare, start, ready, referee, report; services/pursuit/scenario,
 services/leftturn/scenario). Exit codes: 0 done, 2 bad input (before anything starts), 3 a node failed for good,
-4 nodes never became ready (services/supervisor)."""
+4 nodes or peers never became ready, 5 a peer runs another graph or Swerve version
+(services/supervisor)."""
 
 from __future__ import annotations
 
@@ -17,11 +18,14 @@ from pathlib import Path
 from ..common import messages as M
 from ..common.graph import Graph
 from .graph_loader import on_this_machine
-from .hooks import Hooks, Launch
+from .hooks import Hooks, Launch, alive_name
 from .estop import stop_robots_now
 from .failsafe import fresh_out, new_run_dir
-from .supervisor import (EXIT_INTERRUPTED, EXIT_NOT_READY, EXIT_OK, EXIT_SERVICE_FAILED,
-                         LaunchError, catch_stop_signals, free_port, print_peers)
+from .peers import Peers, correct_latencies, crossing_topics, merge_outages
+from .runtime import read_stats
+from .supervisor import (EXIT_INTERRUPTED, EXIT_MISMATCH, EXIT_NOT_READY, EXIT_OK,
+                         EXIT_SERVICE_FAILED, LaunchError, catch_stop_signals, free_port,
+                         print_peers)
 
 
 def scenario_hooks(name: str) -> Hooks:
@@ -33,11 +37,15 @@ def scenario_hooks(name: str) -> Hooks:
 
 
 def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool = True,
-           ready_timeout: float = 300.0, run_mode: bool = False) -> tuple[int, Path]:
+           ready_timeout: float = 120.0, run_mode: bool = False,
+           node: str | None = None) -> tuple[int, Path]:
     """One machine's share of graph `g`: a Zenoh router on its endpoints, its nodes as
     supervised client processes; the starting machine referees and reports. `run_mode` is
     `swerve run` (one machine, the launcher's bus named "launcher", pids.json and bus.json
-    written, no peer lines). Returns (exit code, run folder)."""
+    written, no peer lines). `node` (`--node X`) starts that one node of the machine alone:
+    it joins the machine's router when one is up there (else opens it) and never referees.
+    A machine waits at most `ready_timeout` s for its peers (saying every few seconds whom
+    it waits for). Returns (exit code, run folder)."""
     from .bus import Bus, session_config
     import zenoh
 
@@ -47,28 +55,37 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     m = g.machines[machine]
     if not m.listen:
         raise LaunchError(f"{g.source}: machine {machine} has no listen endpoint")
+    if node is not None:
+        here = [n.name for n in g.nodes_on(machine)]
+        if node not in here:
+            raise LaunchError(f"--node {node}: {g.source} runs no such node on {machine} "
+                              f"(its nodes: {', '.join(here) or 'none'})")
     stamp = time.strftime("%Y%m%d-%H%M%S")
     default = (f"left-turn-{stamp}" if g.scenario == "left-turn" else stamp) if run_mode \
-        else f"{machine}-{stamp}"
+        else f"{machine}-{stamp}" if node is None else f"{machine}-{node}-{stamp}"
     if out:  # new or empty and writable, checked before anything starts (exit 2)
         run_dir = fresh_out(Path(out))
         run_dir.mkdir(parents=True, exist_ok=True)
     else:
         run_dir = new_run_dir(Path("runs"), default)
     local = [e.replace("0.0.0.0", "127.0.0.1") for e in m.listen]
-    L = Launch(g, machine, run_dir, {"mode": "client", "connect": local[:1]}, headless)
+    L = Launch(g, machine, run_dir, {"mode": "client", "connect": local[:1]}, headless,
+               only=node)
     hooks = scenario_hooks(g.scenario)
     hooks.prepare(L)
-    try:
-        router = zenoh.open(session_config(mode="router", listen=list(m.listen),
-                                           connect=list(m.connect)))
-    except Exception as exc:  # zenoh raises its own ZError: e.g. the port is taken
-        raise LaunchError(f"cannot open the router on {', '.join(m.listen)}: "
-                          f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
+    router = None
+    if node is None or not _listening(local[0]):  # --node beside a running launch: join it
+        try:
+            router = zenoh.open(session_config(mode="router", listen=list(m.listen),
+                                               connect=list(m.connect)))
+        except Exception as exc:  # zenoh raises its own ZError: e.g. the port is taken
+            raise LaunchError(f"cannot open the router on {', '.join(m.listen)}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
     if run_mode:  # where the game can be joined from outside (monitoring, fault injection)
         (run_dir / "bus.json").write_text(json.dumps({"game": g.game, "bus": L.bus_cfg}))
     L.stop, restore_signals = catch_stop_signals()
-    result = None
+    result, missing = None, []
+    referee = machine == g.start_on and node is None
     try:
         L.deadline = time.monotonic() + ready_timeout
         if not hooks.start(L):
@@ -79,46 +96,61 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         L.bus = Bus("launcher" if run_mode else f"launch-{machine}", g.game, L.bus_cfg)
         if not run_mode:
             print_peers(L.bus, machine)
+            L.peers = Peers(L.bus, g, machine)
 
         def on_event(ev: M.GameEvent) -> None:
             hooks.on_event(L, ev)
-            if ev.kind == "end":
+            if ev.kind == "start" and not L.started.is_set():
+                if L.t_start is None:
+                    L.t_start = time.monotonic()
+                if L.peers is not None:
+                    L.peers.start(L.t_start)
+                L.started.set()
+            elif ev.kind == "stats" and isinstance(ev.detail.get("name"), str):
+                L.remote[ev.detail["name"]] = ev.detail.get("stats", {})
+            elif ev.kind == "end":
+                if L.peers is not None:
+                    L.peers.over = True  # launchers leaving now are no outage
                 L.ended.set()
         L.bus.subscribe("event", on_event)
         L.bus.subscribe("estop", lambda ev: on_estop(L, ev))
         hooks.watch(L)
-        if machine == g.start_on:
-            while missing := hooks.ready(L):
-                L.poll()
-                if L.sup.failed:
-                    print(f"swerve: error: {L.sup.reason()}", file=sys.stderr)
-                    return EXIT_SERVICE_FAILED, run_dir
-                if L.stop.is_set():
-                    return EXIT_INTERRUPTED, run_dir
-                if time.monotonic() > L.deadline:
-                    print(f"swerve: error: nodes not ready: {', '.join(missing)}",
-                          file=sys.stderr)
-                    return EXIT_NOT_READY, run_dir
-                time.sleep(0.2)
-            if run_mode:  # from now on pids.json is kept current (fault-injection tests)
-                L.write_pids = True
-                L.save_pids()
+        if L.peers is not None:
+            L.peers.watch(crossing_topics(g, machine))
+        code = wait_for_game(L, hooks, referee, ready_timeout)
+        if code is not None:
+            return code, run_dir
+        if run_mode:  # from now on pids.json is kept current (fault-injection tests)
+            L.write_pids = True
+            L.save_pids()
+        if referee:
             result = hooks.referee(L)
         else:
             while not (L.stop.is_set() or L.ended.is_set() or L.sup.failed):
                 L.poll()
+                gone = L.peers.lost_for(g.start_on) if L.peers is not None else 0.0
+                if gone > ready_timeout:
+                    L.reason = (f"lost {g.start_on}, the machine that runs the game, for "
+                                f"{gone:.0f} s")
+                    break
                 time.sleep(0.1)
         L.sup.wait_exit(hooks.finish_nodes(L))
     finally:
         hooks.stop(L)
+        if L.peers is not None:
+            L.peers.settle(final=True)
+        if not referee and L.started.is_set() and L.bus is not None:
+            send_share(L)
         if result is not None:
             hooks.collect(L)
+            missing = L.wait_remote(15.0) if not run_mode else []
         if L.bus is not None:
             from .runtime import write_stats
             if run_mode:
                 write_stats(run_dir, "launcher", {"messages": L.bus.stats_dict()})
             L.bus.close()
-        router.close()
+        if router is not None:
+            router.close()
         restore_signals()
     code = hooks.report(L, result) if result is not None else EXIT_OK
     interrupted = L.stop.is_set() or L.estopped
@@ -132,10 +164,164 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     elif interrupted:
         code = EXIT_INTERRUPTED
     if result is not None:
-        finish_report(run_dir, code, interrupted, L.reason)
+        finish_report(run_dir, code, interrupted, L.reason,
+                      None if run_mode else machines_part(L, missing), g)
     if L.reason:
         print(f"swerve: error: {L.reason}", file=sys.stderr)
+    if not run_mode:
+        print_share(L)
+        if result is not None and (line := outcome_line(run_dir, g.scenario)):
+            print(line, flush=True)
     return code, run_dir
+
+
+def _listening(endpoint: str) -> bool:
+    """Whether something accepts TCP connections at a `tcp/host:port` endpoint."""
+    import socket
+    proto, _, rest = endpoint.partition("/")
+    host, _, port = rest.split("#", 1)[0].rpartition(":")
+    if proto not in ("tcp", "tls") or not port.isdigit():
+        return False
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=0.5):
+            return True
+    except OSError:
+        return False
+
+
+SAY_EVERY_S = 5.0  # how often a waiting machine says whom it waits for
+
+
+def wait_for_game(L: Launch, hooks: Hooks, referee: bool, ready_timeout: float) -> int | None:
+    """Until the game can start (the referee: every node alive, every peer machine checked
+    for its graph and version) or has started (the others: a start event). None to go on,
+    else the exit code (after one line on stderr)."""
+    g = L.graph
+    machine_of = {alive_name(n): n.machine for n in g.nodes}
+    machine_of.update({f"launch-{m}": m for m in g.machines})
+    t0 = time.monotonic()
+    next_say = t0 + SAY_EVERY_S
+    while True:
+        L.poll()
+        if L.sup.failed:
+            print(f"swerve: error: {L.sup.reason()}", file=sys.stderr)
+            return EXIT_SERVICE_FAILED
+        if L.stop.is_set():
+            return EXIT_INTERRUPTED
+        if L.peers is not None and (line := L.peers.survey()):
+            print(f"swerve: error: {line}", file=sys.stderr)
+            return EXIT_MISMATCH
+        if referee:
+            missing = hooks.ready(L)
+            if L.peers is not None:
+                missing += [f"launch-{m}" for m in L.others() if m not in L.peers.verified()]
+            if not missing:
+                return None
+        else:
+            if L.started.is_set():
+                return None
+            alive = set(L.bus.alive_scoped(0.5))
+            missing = sorted({alive_name(n) for n in g.nodes} - alive)
+            if g.start_on not in L.peers.verified():
+                missing.insert(0, f"launch-{g.start_on}")
+            if not missing:
+                missing = [f"{g.start_on} to start the game"]
+        now = time.monotonic()
+        if now > L.deadline:
+            print(f"swerve: error: {L.machine}: gave up after {now - t0:.0f} s "
+                  f"(--ready-timeout {ready_timeout:g}) waiting for {whom(missing, machine_of)}",
+                  file=sys.stderr)
+            return EXIT_NOT_READY
+        if now >= next_say:
+            next_say = now + SAY_EVERY_S
+            print(f"{L.machine}: waiting for {whom(missing, machine_of)} "
+                  f"({now - t0:.0f} s of {ready_timeout:g})", flush=True)
+        time.sleep(0.2)
+
+
+def whom(missing: list[str], machine_of: dict) -> str:
+    """"sim-host (launcher, plant, pursuer); update-host (control-update)" -- the missing
+    launchers ("launch-<machine>") and nodes by machine, other items as they are."""
+    by: dict[str, list[str]] = {}
+    rest = []
+    for x in missing:
+        if x in machine_of:
+            by.setdefault(machine_of[x], []).append("launcher" if x.startswith("launch-")
+                                                    else x)
+        else:
+            rest.append(x)
+    return "; ".join([f"{m} ({', '.join(v)})" for m, v in sorted(by.items())] + rest)
+
+
+def send_share(L: Launch) -> None:
+    """A machine that does not referee sends, as the game ends, its nodes' final stats and
+    its share (restarts, failures, outages seen from here) to the starting machine."""
+    for n in L.local:
+        st = read_stats(L.run_dir, n.name)
+        if st:
+            L.bus.publish_stats(n.name, st)
+    share = {"machine": L.machine, "restarts": {p.name: p.restarts for p in L.sup.procs},
+             "failed": list(L.sup.failed), "reason": L.reason or L.sup.reason(),
+             **(L.peers.summary() if L.peers is not None else {})}
+    L.bus.publish_stats(f"launch-{L.machine}", share)
+
+
+def machines_part(L: Launch, missing: list[str]) -> dict:
+    """What the starting machine adds to report.json of a launch over several machines:
+    every machine's graph hash and version, the clock offsets, the outages (with the
+    messages lost on both sides), the latencies corrected for the clock offsets, the
+    restarts of remote nodes, and whose final stats never came."""
+    me = L.peers.summary()
+    shares = {m: L.remote.get(f"launch-{m}", {}) for m in L.others()}
+    offsets = {m: (c["offset_ms"] / 1e3 if c["offset_ms"] is not None else None)
+               for m, c in me["clock"].items()}
+    part = {
+        "machines": {L.machine: {"graph_hash": me["graph_hash"], "version": me["version"],
+                                 "start_on": True},
+                     **{m: {"graph_hash": s.get("graph_hash"), "version": s.get("version"),
+                            "restarts": s.get("restarts"), "failed": s.get("failed"),
+                            "reason": s.get("reason")} for m, s in shares.items()}},
+        "clock_offset_ms": {m: c for m, c in me["clock"].items()},
+        "outages": merge_outages(me["outages"],
+                                 {m: s.get("outages", []) for m, s in shares.items()}),
+        "missing_stats": missing,
+    }
+    return part
+
+
+def print_share(L: Launch) -> None:
+    """Every machine's summary of its own nodes, one line each."""
+    for n in L.local:
+        st = read_stats(L.run_dir, n.name)
+        msgs = st.get("messages", {})
+        sent = sum(v.get("sent", 0) for v in msgs.values())
+        got = sum(v.get("received", 0) for v in msgs.values())
+        lost = sum(v.get("dropped", 0) for v in msgs.values())
+        proc = L.procs.get(n.name)
+        print(f"{L.machine}: {n.name}: " + (
+            f"sent {sent}, received {got}, lost {lost}, restarts "
+            f"{proc.restarts if proc else 0}" if st else "no stats (it did not finish)")
+              + (" FAILED" if n.name in L.sup.failed else ""), flush=True)
+    if L.peers is not None:
+        for o in L.peers.outages:
+            end = "not back" if o.end_s is None else f"back at {o.end_s:.1f} s"
+            print(f"{L.machine}: link to {o.machine} lost at {o.start_s:.1f} s, {end}; "
+                  f"lost {o.lost or 'no messages'}", flush=True)
+
+
+def outcome_line(run_dir: Path, scenario: str) -> str | None:
+    """The line `swerve run` and the starting machine's `swerve launch` print at the end."""
+    try:
+        rep = json.loads((run_dir / "report.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if scenario == "left-turn":
+        sep = rep["min_separation_m"]
+        return (f"outcome={rep['outcome']} min_separation_m="
+                f"{'-' if sep is None else f'{sep:.3f}'} maneuver_time_s="
+                f"{rep['maneuver_time_s']} report={run_dir / 'report.json'}")
+    return (f"captured={rep['captured']} capture_time_s={rep['capture_time_s']} "
+            f"report={run_dir / 'report.json'}")
 
 
 def on_estop(L: Launch, ev: M.GameEvent) -> None:
@@ -150,15 +336,23 @@ def on_estop(L: Launch, ev: M.GameEvent) -> None:
         L.end_event({"by": "estop", "reason": L.reason})
 
 
-def finish_report(run_dir: Path, code: int, interrupted: bool, reason: str | None) -> None:
+def finish_report(run_dir: Path, code: int, interrupted: bool, reason: str | None,
+                  machines: dict | None = None, g: Graph | None = None) -> None:
     """Every report says how its run ended: the exit code, whether SIGINT/SIGTERM cut it
-    short, and why it ended early (issue 17 items 2 and 7)."""
+    short, and why it ended early (issue 17 items 2 and 7); a launch over several machines
+    adds `machines_part`'s keys and `latency_corrected_ms`."""
     path = run_dir / "report.json"
     try:
         rep = json.loads(path.read_text())
     except (OSError, ValueError):
         return
     rep.update(exit_code=code, interrupted=interrupted, reason=reason)
+    if machines is not None:
+        rep.update(machines)
+        offsets = {m: (c["offset_ms"] / 1e3 if c.get("offset_ms") is not None else None)
+                   for m, c in machines["clock_offset_ms"].items()}
+        if isinstance(rep.get("latency_ms"), dict):
+            rep["latency_corrected_ms"] = correct_latencies(rep["latency_ms"], g, offsets)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(rep, indent=1, default=float))
     tmp.replace(path)

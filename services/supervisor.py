@@ -21,6 +21,7 @@ from .failsafe import child_env, proc_state
 
 # the exit codes of every command (README "Exit codes")
 EXIT_OK, EXIT_USAGE, EXIT_SERVICE_FAILED, EXIT_NOT_READY = 0, 2, 3, 4
+EXIT_MISMATCH = 5  # a peer machine runs another graph or Swerve version (services/peers)
 EXIT_INTERRUPTED = 130  # SIGINT/SIGTERM; the report says `interrupted: true`
 
 

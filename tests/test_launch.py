@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -34,19 +35,28 @@ def test_left_turn_graph_loads_and_is_checked(tmp_path):
         load_graph(bad)
 
 
-def two_launchers(tmp_path, graph_name, ports, machines, edits=()):
-    """Run one graph as two launchers ("computers" on loopback, free ports); the first machine
-    is the one that starts the game. Returns [(returncode, stdout, stderr)] per machine."""
+def write_graph(tmp_path, graph_name, ports, edits=(), name="graph.toml"):
+    """The shipped graph on free loopback ports (and with `edits`), written to tmp_path."""
     text = (DEPLOY / graph_name).read_text()
     for port in ports:
         text = text.replace(f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{free_port()}")
     for old, new in edits:
         text = text.replace(old, new)
-    graph = tmp_path / "graph.toml"
+    graph = tmp_path / name
     graph.write_text(text)
-    cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--machine"]
-    procs = [subprocess.Popen(cmd + [m, "--out", str(tmp_path / m)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for m in machines]
+    return graph
+
+
+def two_launchers(tmp_path, graph_name, ports, machines, edits=(), extra=(), graphs=None):
+    """Run one graph as two launchers ("computers" on loopback, free ports); the first machine
+    is the one that starts the game. `graphs` gives each machine its own file instead.
+    Returns [(returncode, stdout, stderr)] per machine."""
+    graph = write_graph(tmp_path, graph_name, ports, edits)
+    cmd = [sys.executable, "-m", "swerve.services.cli", "launch"]
+    procs = [subprocess.Popen(cmd + [str(graphs[k] if graphs else graph), "--machine", m,
+                                     "--out", str(tmp_path / m), *extra],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for k, m in enumerate(machines)]
     try:
         results = [(p, *p.communicate(timeout=400 if k == 0 else 60))
                    for k, p in enumerate(procs)]
@@ -86,9 +96,18 @@ def test_bad_graph_is_a_clear_error(tmp_path):
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
 
 
+# the keys of `swerve run`'s pursuit report (tests/test_game_distributed.py checks them too)
+RUN_KEYS = {"captured", "capture_time_s", "update_ms", "thm10", "check_ms", "update_starts",
+            "latency_ms", "e2e_estimate_to_partition_ms", "tick_jitter_ms", "deadline_misses",
+            "stale_inputs", "messages", "restarts", "failed", "params", "exit_code",
+            "interrupted", "reason", "partition_stale"}
+
+
 @pytest.mark.e2e
-def test_two_machines_play_the_game(tmp_path):
-    """Sec. 6.4's layout as two launchers (two 'computers' on loopback, free ports)."""
+def test_two_machines_play_the_game_and_the_starting_one_reports(tmp_path):
+    """Sec. 6.4's layout as two launchers (two 'computers' on loopback, free ports): sim-host
+    prints the outcome line and writes report.json with control-update's counts, which
+    update-host sent over the bus; each prints its share."""
     (rc_sim, out_sim, err_sim), (rc_upd, out_upd, err_upd) = two_launchers(
         tmp_path, "two-computer.toml", (7447, 7448), ("sim-host", "update-host"),
         [("time_limit = 60.0", "time_limit = 90.0")])
@@ -99,3 +118,39 @@ def test_two_machines_play_the_game(tmp_path):
     assert plant["captured"] is True
     cu = json.loads((tmp_path / "update-host" / "control-update.json").read_text())
     assert cu["update_ms"]["n"] > 5
+    rep = json.loads((tmp_path / "sim-host" / "report.json").read_text())
+    assert RUN_KEYS <= set(rep), RUN_KEYS - set(rep)
+    assert rep["captured"] is True and rep["exit_code"] == 0
+    assert rep["update_ms"] == cu["update_ms"]  # from update-host, by stats event
+    assert rep["restarts"]["control-update"] == 0 and rep["missing_stats"] == []
+    assert rep["machines"]["update-host"]["graph_hash"] == rep["machines"]["sim-host"][
+        "graph_hash"]
+    assert abs(rep["clock_offset_ms"]["update-host"]["offset_ms"]) < 50  # one clock here
+    assert rep["outages"] == []
+    assert "partition@pursuer" in rep["latency_corrected_ms"]
+    assert "u@plant" not in rep["latency_corrected_ms"]  # one machine: nothing to correct
+    assert not (tmp_path / "update-host" / "report.json").exists()
+    last = out_sim.strip().splitlines()[-1]
+    assert last.startswith("captured=True capture_time_s=") and "report=" in last
+    assert "sim-host: plant: sent " in out_sim
+    assert "update-host: control-update: sent " in out_upd
+
+
+@pytest.mark.e2e
+def test_a_lone_machine_says_whom_it_waits_for_and_gives_up(tmp_path):
+    """update-host without sim-host: a line every few seconds naming what it waits for,
+    then exit 4 after --ready-timeout (before: it waited silently for ever)."""
+    graph = write_graph(tmp_path, "two-computer.toml", (7447, 7448))
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "swerve.services.cli", "launch", str(graph),
+                        "--machine", "update-host", "--out", str(tmp_path / "u"),
+                        "--ready-timeout", "7"], capture_output=True, text=True, timeout=60)
+    took = time.monotonic() - t0
+    assert p.returncode == 4, p.stderr[-2000:]
+    waits = [ln for ln in p.stdout.splitlines() if ln.startswith("update-host: waiting for ")]
+    assert waits and "sim-host (launcher, evader, plant, pursuer)" in waits[0]
+    err = p.stderr.strip().splitlines()
+    assert len(err) == 1 and "gave up after 7 s (--ready-timeout 7)" in err[0] \
+        and "sim-host (launcher" in err[0]
+    assert took < 30
+    assert not (tmp_path / "u" / "report.json").exists()

@@ -36,7 +36,11 @@ def run(cfg: dict, stop: threading.Event) -> int:
     estimator = SpeedEstimator(game, dT, float(p["kf_gamma"]),
                                float(p["kf_lambda"]), float(p["ve_tau_s"]))
     state = {"partition": initial_partition(game, grid), "version": 0, "u": 0.0, "truth": None,
-             "used": 0}
+             "used": 0, "part_t": None}
+    # the law keeps its last partition when no new one comes (a cut link, a dead update);
+    # measurement ticks played on one older than stale_after are counted (issue 14 item 1)
+    stale_after = float(p["partition_stale_s"])
+    stale = {"ticks": 0, "max_age_s": 0.0}
     vf = None
     if case == "i":
         vf = cached_value(game, Grid(int(p["evader_grid"]), grid.bound), controls,
@@ -59,7 +63,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
                 log.warning("partition version %d from %s: a jump beyond the bound, rejected",
                             m.version, m.hdr.sender)
             if verdict == ACCEPT:
-                state.update(partition=part, version=m.version, used=state["used"] + 1)
+                state.update(partition=part, version=m.version, used=state["used"] + 1,
+                             part_t=time.monotonic())
                 e2e_ms.append((time.monotonic() - m.est_meas_t_mono) * 1e3)
 
     def on_truth(m: M.PlantTruth) -> None:
@@ -72,6 +77,13 @@ def run(cfg: dict, stop: threading.Event) -> int:
             ve_hat, var, xh = est.ve_hat, est.ve_var, est.x_hat
             truth = state["truth"]
             part = state["partition"]
+            now = time.monotonic()
+            if state["part_t"] is None:
+                state["part_t"] = now  # the game's first tick: P0 is fresh
+            age = now - state["part_t"]
+            stale["max_age_s"] = max(stale["max_age_s"], age)
+            if age > stale_after:
+                stale["ticks"] += 1
         bus.publish("estimate", lambda h: M.SpeedEstimate(h, m.t, ve_hat, var, float(xh[0]),
                                                           float(xh[1]), m.hdr.seq, m.hdr.t_mono))
         if case == "i" and truth is not None:
@@ -99,6 +111,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
             "messages": bus.stats_dict(), "partitions_used": state["used"],
             "partition_versions": {"old": gate.counts[OLD], "rejected_jumps": gate.counts[JUMP]},
             "e2e_estimate_to_partition_ms": summary(e2e_ms),
+            "partition_stale": {"ticks": stale["ticks"], "seconds": stale["ticks"] * dT,
+                                "max_age_s": stale["max_age_s"], "after_s": stale_after},
             "latency_ms": bus.latency_summary(),
         })
         return 0

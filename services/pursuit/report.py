@@ -66,10 +66,20 @@ class Recorder:
             self.ended.set()
 
 
-def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor) -> dict:
+def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
+                 remote: dict | None = None) -> dict:
     """report.json: the plant's outcome and timing, the services' message counts and
-    latencies (their stats files in run_dir), restarts."""
-    st = {n: read_stats(run_dir, n) for n in (*SERVICES, "launcher")}
+    latencies (their stats files in run_dir, or for nodes on other machines the final stats
+    their launchers sent: `remote`, name -> stats, with "launch-<machine>" their shares),
+    restarts."""
+    remote = remote or {}
+    st = {n: read_stats(run_dir, n) or remote.get(n, {}) for n in (*SERVICES, "launcher")}
+    restarts = {p.name: p.restarts for p in sup.procs}
+    for name, share in remote.items():
+        if name.startswith("launch-"):
+            restarts.update(share.get("restarts") or {})
+    failed = list(sup.failed) + [f for name, share in remote.items()
+                                 if name.startswith("launch-") for f in share.get("failed") or []]
     plant = st["plant"]
     topics: dict[str, dict] = {}
     latency: dict[str, dict] = {}
@@ -93,20 +103,23 @@ def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor) ->
         "latency_ms": latency,
         "e2e_estimate_to_partition_ms": st["pursuer"].get("e2e_estimate_to_partition_ms",
                                                           summary([])),
+        # ticks the pursuer's law played on a partition older than partition_stale_s
+        "partition_stale": st["pursuer"].get("partition_stale"),
         "tick_jitter_ms": plant.get("tick_jitter_ms", summary([])),
         "deadline_misses": plant.get("deadline_misses"),
         "stale_inputs": plant.get("stale_inputs"),
         "messages": topics,
-        "restarts": {p.name: p.restarts for p in sup.procs},
-        "failed": sup.failed,
+        "restarts": restarts,
+        "failed": failed,
         "params": params,
     }
 
 
-def save(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor) -> None:
+def save(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
+         remote: dict | None = None) -> None:
     """report.json and trajectories.npz: truth rows (t, x1, x2, u, d), estimate rows
     (t, ve_hat)."""
-    report = build_report(run_dir, rec, params, sup)
+    report = build_report(run_dir, rec, params, sup, remote)
     (run_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
     with rec.lock:
         np.savez(run_dir / "trajectories.npz", truth=np.array(rec.truth).reshape(-1, 5),

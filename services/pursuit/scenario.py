@@ -73,7 +73,7 @@ class PursuitHooks(Hooks):
         self.rec.close_log()
         if not L.headless:
             print()
-        save(L.run_dir, self.rec, L.params, L.sup)
+        save(L.run_dir, self.rec, L.params, L.sup, L.remote)
         try:
             draw(L.run_dir, self.rec, L.params)
         except Exception as exc:  # a picture must not lose the report
