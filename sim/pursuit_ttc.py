@@ -20,6 +20,11 @@ Information cases (Sec. 6.5.2): i = both minimax on V*; ip = switched law on the
 the true ve, true state; ii = true state, partition from v_hat; iii = estimated state and v_hat.
 All cases of one game start from the same x0 and see the same noise draws (common random
 numbers), so their differences are the information's, not the draws'.
+
+Two paths play the same games: `Player.play`, one game on the services' functions tick by tick
+(the reference), and `Batch.play`, many games in lockstep as arrays (numba kernels repeating
+those functions' arithmetic, the services' filterpy estimator), bit for bit the same capture
+times (tests/test_ttc.py) and what `run_games` uses.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -87,6 +93,9 @@ def draw_x0(p: TTCParams, k: int) -> np.ndarray:
             return x
 
 
+_MEMOS: dict[tuple, dict[int, Partition]] = {}
+
+
 class PartitionSource:
     """The control update's partitions, optionally memoised under the v_hat quantum: v_hat is
     clamped as the service clamps it (0 <= v_hat <= 0.99 vp), rounded to the quantum, and the
@@ -98,7 +107,9 @@ class PartitionSource:
 
     def __init__(self, game: Game, grid: Grid, controls: Controls, quantum: float) -> None:
         self.game, self.grid, self.controls, self.quantum = game, grid, controls, quantum
-        self.memo: dict[int, Partition] = {}
+        # one memo per process and (game, grid, controls, quantum): the latency sweep's runs share it
+        self.memo: dict[int, Partition] = \
+            _MEMOS.setdefault((game, grid, controls, float(quantum)), {}) if quantum > 0 else {}
         self.computed = 0
         self.updater: PartitionUpdater | None = None
 
@@ -136,6 +147,12 @@ def replace_latency(p: TTCParams, latency: str, table: tuple) -> TTCParams:
     return dataclasses.replace(p, latency=latency, latency_table=tuple(table))
 
 
+@lru_cache(maxsize=8)
+def _table_arrays(table: tuple) -> tuple[np.ndarray, np.ndarray]:
+    vs, ts = zip(*table)
+    return np.array(vs, dtype=float), np.array(ts, dtype=float)
+
+
 def latency_of(p: TTCParams, ve_hat: float, measured_s: float) -> float:
     """Seconds of game time from an estimate to its partition at the pursuer."""
     if p.latency == "measured":
@@ -143,7 +160,7 @@ def latency_of(p: TTCParams, ve_hat: float, measured_s: float) -> float:
     if p.latency == "model":
         if not p.latency_table:
             return 0.0
-        vs, ts = zip(*p.latency_table)
+        vs, ts = _table_arrays(p.latency_table)
         return float(np.interp(ve_hat, vs, ts))
     return float(p.latency)
 
@@ -167,8 +184,9 @@ class Player:
         self.ticks = 0
 
     def play(self, k: int, case: str, x0: np.ndarray | None = None,
-             timed: bool = False) -> float:
-        """Time to capture of game k in `case` (inf if not captured by t_max)."""
+             timed: bool = False, trace: list | None = None) -> float:
+        """Time to capture of game k in `case` (inf if not captured by t_max); `trace` gets
+        (x1, x2, u, d) of every tick played."""
         if case not in CASES:
             raise InvalidParameter(f"unknown case {case!r}; cases are {', '.join(CASES)}")
         p, game, controls = self.p, self.game, self.controls
@@ -211,6 +229,8 @@ class Player:
                 else:
                     u = switched_u(x, part, game, controls)
             t4 = clock() if clock else 0.0
+            if trace is not None:
+                trace.append((float(x[0]), float(x[1]), float(u), float(d)))
             x = rk4_hold(self.dyn, x, u, d, p.dT, p.substeps)
             if clock:
                 t5 = clock()
@@ -223,43 +243,232 @@ class Player:
         return math.inf
 
 
+# ------------------------------------------------------------------ games in lockstep as arrays
+
+class Batch:
+    """Many games of every case in lockstep as arrays (issue 11's fast path): one tick of all
+    lanes (game, case) is three numba calls (sim/pursuit_ttc_kernels: the evader's Eq. 6.20 and
+    case i's Eq. 5.3 from one candidate table, the switched law, the plant's RK4) plus, for the
+    lanes of cases ii/iii, the services' own SpeedEstimator (filterpy) and the partition memo in
+    Python. The kernels repeat the services' arithmetic operation for operation, so each lane is
+    the game Player.play computes (bit for bit; tests/test_ttc.py checks it on a sample).
+    Needs the partition memo (vhat_quantum > 0); with quantum 0 (a PartitionUpdater per game,
+    the service's exact path) `play` falls back to Player.play game by game."""
+
+    def __init__(self, player: "Player") -> None:
+        from . import pursuit_ttc_kernels as KB
+        from ..common.hj import kernels as K
+        from ..common.hj.settings import Kind
+        from ..common.hj.solvers import disc_table
+
+        self.KB = KB
+        self.player = pl = player
+        p, game, vf = pl.p, pl.game, pl.vf
+        g = vf.grid
+        dyn = game.dynamics(pl.controls)
+        ev, scale = dyn.d_part(None, None)
+        far = 1.0 / (game.vp - game.ve) if game.vp > game.ve else 0.0
+        # feedback._foot_z's arguments, once
+        self.foot = (vf.z, g.n1, g.n2, g.lo1, g.lo2, g.dx, float(g.bound), dyn.u_set,
+                     float(game.vp), float(game.r), np.ascontiguousarray(ev[0], dtype=np.float64),
+                     float(scale), disc_table(((0.0, 0.0, game.l, Kind.TARGET),)), float(vf.lam),
+                     K.EDGE_FARFIELD, far)
+        # Chauffeur.held's f_E for the headings of D, computed as it computes them (numpy's sin)
+        self.d_vals = [float(d) for d in pl.controls.d]
+        self.e_tab = np.array([[game.ve * np.sin(d), game.ve * np.cos(d)] for d in self.d_vals])
+        self.u_vals = np.ascontiguousarray(pl.controls.u, dtype=np.float64)
+        self.labels = np.zeros((16, pl.grid.n, pl.grid.n), dtype=np.int8)
+        self.codes = np.zeros((16, 1 + len(pl.p0.laws)), dtype=np.int64)
+        self.slot_of: dict[int, int] = {}
+        self.parts: list[Partition] = []  # keeps the slotted partitions alive (ids stay unique)
+        self.p0_slot, self.true_slot = self.slot(pl.p0), self.slot(pl.p_true)
+
+    def warm(self) -> None:
+        """Load (or compile) the kernels once: a run does it before forking its workers, which
+        then share the loaded code, P0 and the true-ve partition."""
+        self.play([0], ("i", "ii"), t_max_ticks=1)
+
+    def slot(self, part: Partition) -> int:
+        """The index of a partition in the label stack (added on first sight)."""
+        s = self.slot_of.get(id(part))
+        if s is not None:
+            return s
+        s = len(self.parts)
+        if s == self.labels.shape[0]:
+            self.labels = np.concatenate([self.labels, np.zeros_like(self.labels)])
+            self.codes = np.concatenate([self.codes, np.zeros_like(self.codes)])
+        self.labels[s] = part.labels
+        codes = part.law_codes()
+        if codes.shape[0] > self.codes.shape[1]:
+            raise InvalidParameter("a partition with more laws than P0")
+        self.codes[s, :codes.shape[0]] = codes
+        self.parts.append(part)
+        self.slot_of[id(part)] = s
+        return s
+
+    def play(self, ks, cases: tuple[str, ...], timed: bool = False,
+             x0s: np.ndarray | None = None,
+             t_max_ticks: int | None = None,
+             traces: dict | None = None) -> dict[int, dict[str, float]]:
+        """{k: {case: time to capture}} of games ks, all lanes in lockstep (x0s: the starts of
+        the games instead of their drawn x0, as Player.play's x0; the noise stays game k's).
+        traces: {(k, case): list} gets Player.play's trace of those lanes."""
+        pl = self.player
+        p, game = pl.p, pl.game
+        for c in cases:
+            if c not in CASES:
+                raise InvalidParameter(f"unknown case {c!r}; cases are {', '.join(CASES)}")
+        ks = [int(k) for k in ks]
+        starts = {k: (draw_x0(p, k) if x0s is None else np.asarray(x0s[i], dtype=float))
+                  for i, k in enumerate(ks)}
+        if len(starts) != len(ks):
+            raise InvalidParameter("a game twice in one batch")
+        if p.vhat_quantum <= 0:
+            return {k: {c: pl.play(k, c, x0=starts[k], timed=timed) for c in cases} for k in ks}
+        KB = self.KB
+        lanes = [(k, c) for k in ks for c in cases]
+        L = len(lanes)
+        x = np.array([starts[k] for k, _ in lanes]).reshape(L, 2)
+        code = np.array([CASES.index(c) for _, c in lanes], dtype=np.int64)
+        slot = np.array([self.true_slot if c == "ip" else self.p0_slot for _, c in lanes],
+                        dtype=np.int64)
+        alive = np.ones(L, dtype=np.bool_)
+        ttc = np.full(L, math.inf)
+        u = np.zeros(L)
+        d_idx = np.zeros(L, dtype=np.int64)
+        d_flee = np.zeros(L)
+        xs = x.copy()  # the state the switched law sees (x, or x_hat in case iii)
+        std = math.sqrt(p.zeta)
+        noise = {}
+        est_lanes = []  # [lane, estimator, pending tick, pending slot]
+        for lane, (k, c) in enumerate(lanes):
+            if c in ("ii", "iii"):
+                if k not in noise:  # the Python path's per-tick draws, in one call (same stream)
+                    noise[k] = np.random.default_rng([p.seed, k, 1]).normal(
+                        0.0, std, (pl.steps + 1, 2))
+                est_lanes.append([lane, SpeedEstimator(game, p.dT, p.kf_gamma, p.kf_lambda,
+                                                       p.ve_tau_s), -1, -1, noise[k],
+                                  c == "iii"])
+        grid = pl.grid
+        gsw = (grid.n, float(grid.bound), float(grid.dx), self.u_vals, float(game.vp),
+               float(game.r), float(pl.p0.lookahead))
+        clock = time.perf_counter if timed else None
+        tm = pl.timing
+        source = pl.source
+        steps = pl.steps if t_max_ticks is None else min(pl.steps, t_max_ticks)
+        for n in range(steps + 1):
+            t0 = clock() if clock else 0.0
+            left = KB.captured(x, alive, ttc, n, n * p.dT, float(game.l))
+            if left == 0 or n == steps:
+                break
+            if est_lanes:
+                est_lanes = [e for e in est_lanes if alive[e[0]]]
+            t1 = clock() if clock else 0.0
+            KB.heads(x, alive, code, d_idx, d_flee, u, *self.foot)
+            t2 = clock() if clock else 0.0
+            t_est = 0.0
+            for e in est_lanes:
+                lane = e[0]
+                if e[2] >= 0 and e[2] <= n:
+                    slot[lane], e[2] = e[3], -1
+                nz = e[4][n]
+                ta = clock() if clock else 0.0
+                est = e[1].step(float(x[lane, 0] + nz[0]), float(x[lane, 1] + nz[1]),
+                                float(u[lane]))
+                if clock:
+                    t_est += clock() - ta
+                if e[2] < 0:  # the update worker is idle: it takes this estimate
+                    new, secs = source.get(est.ve_hat)
+                    lat = latency_of(p, est.ve_hat, secs)
+                    e[2] = n + max(1, math.ceil(lat / p.dT - 1e-9))
+                    e[3] = self.slot(new)
+                if e[5]:
+                    xs[lane] = est.x_hat
+            t3 = clock() if clock else 0.0
+            np.copyto(xs, x, where=(code != 3)[:, None])
+            KB.switched(xs, alive, code, slot, self.labels, self.codes, u, *gsw)
+            t4 = clock() if clock else 0.0
+            flee = alive & (d_idx < 0)
+            e12 = self.e_tab[np.maximum(d_idx, 0)]
+            for lane in np.flatnonzero(flee):  # V* infinite around x: Chauffeur.held's sin/cos
+                d = float(d_flee[lane])
+                e12[lane] = (game.ve * np.sin(d), game.ve * np.cos(d))
+            if traces:
+                for lane, (k, c) in enumerate(lanes):
+                    if alive[lane] and (k, c) in traces:
+                        d = d_flee[lane] if d_idx[lane] < 0 else self.d_vals[d_idx[lane]]
+                        traces[(k, c)].append((float(x[lane, 0]), float(x[lane, 1]),
+                                               float(u[lane]), float(d)))
+            KB.rk4_lanes(x, alive, u, np.ascontiguousarray(e12[:, 0]),
+                         np.ascontiguousarray(e12[:, 1]), float(game.vp), float(game.r),
+                         float(p.dT), int(p.substeps))
+            if clock:
+                t5 = clock()
+                tm["evader"] += t2 - t1
+                tm["estimator"] += t_est
+                tm["update"] += t3 - t2 - t_est
+                tm["law"] += t4 - t3
+                tm["plant"] += (t5 - t4) + (t1 - t0)
+                pl.ticks += int(alive.sum())
+        out: dict[int, dict[str, float]] = {k: {} for k in ks}
+        for lane, (k, c) in enumerate(lanes):
+            out[k][c] = float(ttc[lane])
+        return out
+
+
 # ------------------------------------------------------------------ worker-count independence
 
 _PLAYER: Player | None = None
+_BATCH: Batch | None = None
 
 
 def _init_worker(p: TTCParams, vf: ValueFunction, on_start=None) -> None:
-    global _PLAYER
+    """Each worker's Player and Batch: built in the parent before the fork (shared), or here."""
+    global _PLAYER, _BATCH
     if on_start is not None:
         on_start()
-    _PLAYER = Player(p, vf)
+    if _BATCH is None or _BATCH.player.p != p or _BATCH.player.vf is not vf:
+        _PLAYER = Player(p, vf)
+        _BATCH = Batch(_PLAYER)
 
 
-def _play_game(job: tuple[int, tuple[str, ...]]) -> tuple[int, dict[str, float]]:
-    k, cases = job
-    assert _PLAYER is not None
-    return k, {c: _PLAYER.play(k, c) for c in cases}
+def _play_chunk(job: tuple[tuple[int, ...], tuple[str, ...]]) -> list[tuple[int, dict]]:
+    ks, cases = job
+    assert _BATCH is not None
+    res = _BATCH.play(ks, cases)
+    return [(k, res[k]) for k in ks]
+
+
+def chunk_size(games: int, workers: int) -> int:
+    """Games per lockstep batch: large enough that a tick's kernel calls serve many lanes, small
+    enough for progress, Ctrl-C and an even load over the workers (<= 50; about 4 per worker)."""
+    return max(1, min(50, math.ceil(games / (4 * max(1, workers)))))
 
 
 def run_games(p: TTCParams, vf: ValueFunction, games: int, cases: tuple[str, ...],
-              workers: int = 1, on_start=None):
+              workers: int = 1, on_start=None, chunk: int | None = None):
     """Play games 0..games-1 in every case; yields (k, {case: ttc}) as they finish (any order;
-    each game's result depends only on (seed, k), not on the worker or the order). A generator:
-    the caller may stop early (Ctrl-C) and keep what it has. `on_start` runs first in each
-    worker process (the CLI makes workers ignore SIGINT: the parent handles Ctrl-C)."""
-    jobs = [(k, cases) for k in range(games)]
+    each game's result depends only on (seed, k), not on the worker, the chunk or the order). A
+    generator: the caller may stop early (Ctrl-C) and keep what it has. Games run in lockstep
+    chunks (Batch). `on_start` runs first in each worker process (the CLI makes workers ignore
+    SIGINT: the parent handles Ctrl-C)."""
+    size = chunk_size(games, workers) if chunk is None else max(1, int(chunk))
+    jobs = [(tuple(range(a, min(games, a + size))), cases) for a in range(0, games, size)]
     if workers <= 1:
         _init_worker(p, vf)
         for job in jobs:
-            yield _play_game(job)
+            yield from _play_chunk(job)
         return
     import multiprocessing as mp
 
+    _init_worker(p, vf)  # in the parent: the workers fork with P0, p_true and the kernels
+    assert _BATCH is not None
+    _BATCH.warm()
     ctx = mp.get_context("fork")
     pool = ctx.Pool(workers, initializer=_init_worker, initargs=(p, vf, on_start))
     try:
-        for res in pool.imap_unordered(_play_game, jobs, chunksize=1):
-            yield res
+        for res in pool.imap_unordered(_play_chunk, jobs, chunksize=1):
+            yield from res
         pool.close()
     finally:
         pool.terminate()

@@ -3,6 +3,7 @@ counts, the partition cache, case (i) against V*, and bad input."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -20,11 +21,17 @@ GRID, EVADER_GRID, T_MAX = 41, 51, 30.0
 
 
 @pytest.fixture(scope="module")
-def vf(tmp_path_factory):
+def cache(tmp_path_factory):
+    """One cache for the module: V* (grid 51: about 0.2 s) solved once, in-process; the CLI runs
+    load it from there."""
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def vf(cache):
     from swerve.services.pursuit.value_cache import cached_value
 
-    return cached_value(Game(), Grid(EVADER_GRID, 10.0), Controls(),
-                        tmp_path_factory.mktemp("cache"))
+    return cached_value(Game(), Grid(EVADER_GRID, 10.0), Controls(), cache)
 
 
 def _params(**kw) -> T.TTCParams:
@@ -39,13 +46,12 @@ def _swerve(*args, cwd=None):
 
 
 @pytest.fixture(scope="module")
-def run50(tmp_path_factory):
-    """A 50-game run of all four cases on a small grid, two workers."""
-    root = tmp_path_factory.mktemp("ttc")
-    out = root / "out"
+def run50(tmp_path_factory, vf, cache):
+    """A 50-game run of all four cases on a small grid, two workers (seconds: the batch path)."""
+    out = tmp_path_factory.mktemp("ttc") / "out"
     r = _swerve("experiment", "time-to-capture", "--games", "50", "--seed", "7",
                 "--grid", str(GRID), "--evader-grid", str(EVADER_GRID), "--t-max", str(T_MAX),
-                "--update-latency", "0", "--workers", "2", "--cache", str(root / "cache"),
+                "--update-latency", "0", "--workers", "2", "--cache", str(cache),
                 "--out", str(out))
     assert r.returncode == 0, r.stderr
     return out, r
@@ -81,24 +87,58 @@ def test_the_file_contract(run50):
         100 * np.mean(np.isfinite(d["ttc_iii"]) != np.isfinite(ti)))
 
 
-def test_one_worker_plays_the_same_games_as_two(run50, vf):
-    """Each game depends only on (seed, k): in-process, one worker, the same capture times
-    (exactly) as the two-worker run, on a sample of its games in every case."""
+def test_worker_counts_and_chunks_do_not_change_results(run50, vf):
+    """Each game depends only on (seed, k): one worker in-process (chunks of 7 games) and three
+    workers (chunks of 4) give every capture time of the two-worker CLI run, exactly."""
     out, _ = run50
     d = np.load(out / "ttc.npz")
     p = _params()
-    player = T.Player(p, vf)
-    for k in (0, 13, 31, 49):
+    one = dict(T.run_games(p, vf, 50, T.CASES, workers=1, chunk=7))
+    assert sorted(one) == list(range(50))
+    for k in range(50):
         assert np.allclose(T.draw_x0(p, k), d["x0"][k])
         for c in T.CASES:
-            assert player.play(k, c) == d[f"ttc_{c}"][k], (k, c)
+            assert one[k][c] == d[f"ttc_{c}"][k], (k, c)
+    three = dict(T.run_games(p, vf, 12, ("ii", "iii"), workers=3, chunk=4))
+    assert three == {k: {c: one[k][c] for c in ("ii", "iii")} for k in range(12)}
 
 
-def test_worker_count_does_not_change_results(vf):
-    p = _params()
-    one = dict(T.run_games(p, vf, 6, ("ii", "iii"), workers=1))
-    three = dict(T.run_games(p, vf, 6, ("ii", "iii"), workers=3))
-    assert one == three
+def test_the_batch_plays_the_services_code_path(run50, vf):
+    """The lockstep batch (numba kernels + the services' filterpy estimator) against Player,
+    which calls the services' own functions tick by tick (feedback.evader_heading,
+    pursuer_optimal_u, switched_u, SpeedEstimator, rk4_hold): the same capture times and the
+    same state and controls at every tick (bit for bit), in every case, on a sample of the CLI
+    run's games."""
+    out, _ = run50
+    d = np.load(out / "ttc.npz")
+    player = T.Player(_params(), vf)
+    traces = {(k, c): [] for k in (0, 31) for c in T.CASES}
+    got = T.Batch(T.Player(_params(), vf)).play([0, 31], T.CASES, traces=traces)
+    for k in (0, 31):
+        for c in T.CASES:
+            want: list = []
+            assert player.play(k, c, trace=want) == d[f"ttc_{c}"][k] == got[k][c], (k, c)
+            assert traces[(k, c)] == want, (k, c)  # every tick's state and controls, exactly
+
+
+@pytest.mark.slow
+def test_the_batch_plays_the_services_code_path_at_full_size(tmp_path):
+    """As above at the run's own sizes (grid 51, V* grid 101, t_max 60, latency model) on 12
+    games x 4 cases, with the uncached service path (quantum 0) on 2 games x (ii, iii)."""
+    from swerve.services.pursuit.value_cache import cached_value
+
+    vf = cached_value(Game(), Grid(101, 10.0), Controls(), tmp_path)
+    p = T.TTCParams(seed=3, latency="model", latency_table=((0.1, 0.001), (1.0, 0.01),
+                                                             (1.98, 0.3)))
+    player = T.Player(p, vf)
+    got = T.Batch(player).play(range(12), T.CASES)
+    for k in range(12):
+        for c in T.CASES:
+            assert player.play(k, c) == got[k][c], (k, c)
+    exact = T.Player(dataclasses.replace(p, vhat_quantum=0.0), vf)
+    for k in range(2):
+        for c in ("ii", "iii"):
+            assert exact.play(k, c) == got[k][c], (k, c)
 
 
 def test_cached_partitions_give_the_uncached_capture_times(vf):
@@ -112,14 +152,14 @@ def test_cached_partitions_give_the_uncached_capture_times(vf):
     cached = T.Player(_params(vhat_quantum=0.01), vf)
     fresh = T.Player(_params(vhat_quantum=0.01), vf)
     fresh.source.memo = NoMemo()
-    for k in range(4):
-        for c in ("ii", "iii"):
-            assert cached.play(k, c) == fresh.play(k, c), (k, c)
+    a = T.Batch(cached).play(range(4), ("ii", "iii"))
+    assert a == T.Batch(fresh).play(range(4), ("ii", "iii"))
     assert cached.source.computed < fresh.source.computed / 5
-    exact = T.Player(_params(vhat_quantum=0.0), vf)  # the service's path: PartitionUpdater
-    for k in range(3):  # per game on the exact v_hat of every update
+    exact = T.Player(_params(vhat_quantum=0.0, t_max=12.0), vf)  # the service's path:
+    for k in (0, 2):  # a PartitionUpdater per game on the exact v_hat of every update
         for c in ("ii", "iii"):
-            assert cached.play(k, c) == exact.play(k, c), (k, c)
+            want = a[k][c] if a[k][c] <= 12.0 else math.inf
+            assert exact.play(k, c) == want, (k, c)
     assert exact.source.computed > 50
     from swerve.common.pursuit.partition import update_partition
     for v in (0.503, 1.0, 1.4949, 1.97):  # the memo's second answer is the computed one
@@ -130,15 +170,23 @@ def test_cached_partitions_give_the_uncached_capture_times(vf):
             assert np.array_equal(cached.source.get(v)[0].labels, want.labels), v
 
 
+CASE_I_TOL = 0.10  # relative, plus one period dT
+
+
 def test_case_i_agrees_with_v_star_at_a_few_starts(vf):
     """Case (i), both minimax on V*: the capture time is V*(x0) (Sec. 5.3) within 10 % + one
-    period, at starts in front of and beside the pursuer away from the barrier's jump."""
+    period, at starts in front of and beside the pursuer away from the barrier's jump (the
+    batch, and Player on two of them)."""
     p = _params()
+    starts = np.array([(0.0, 5.0), (4.0, 4.0), (-6.0, 2.0), (3.0, -6.0), (0.0, -8.0)])
     player = T.Player(p, vf)
-    for x0 in ((0.0, 5.0), (4.0, 4.0), (-6.0, 2.0), (3.0, -6.0), (0.0, -8.0)):
-        v = vf.grid.interpolate(vf.V, np.array(x0))
-        t = player.play(0, "i", x0=np.array(x0))
-        assert math.isfinite(v) and abs(t - v) <= 0.1 * v + p.dT, (x0, t, v)
+    got = T.Batch(player).play(range(len(starts)), ("i",), x0s=starts)
+    for k, x0 in enumerate(starts):
+        v = vf.grid.interpolate(vf.V, x0)
+        t = got[k]["i"]
+        assert math.isfinite(v) and abs(t - v) <= CASE_I_TOL * v + p.dT, (x0, t, v)
+    for k in (0, 3):
+        assert player.play(k, "i", x0=starts[k]) == got[k]["i"]
 
 
 @pytest.mark.parametrize("args", [
@@ -166,7 +214,8 @@ def test_a_non_empty_or_unwritable_out_is_refused(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.txt"]
 
 
-def test_ctrl_c_keeps_the_games_done(tmp_path):
+@pytest.mark.e2e
+def test_ctrl_c_keeps_the_games_done(tmp_path, vf, cache):
     """SIGINT mid-run: exit 130, the files hold the games finished so far, `complete: false`."""
     import signal
     import time
@@ -175,7 +224,7 @@ def test_ctrl_c_keeps_the_games_done(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "swerve.services.cli", "experiment",
                              "time-to-capture", "--games", "100000", "--grid", str(GRID),
                              "--evader-grid", str(EVADER_GRID), "--t-max", str(T_MAX),
-                             "--workers", "2", "--cache", str(tmp_path / "cache"),
+                             "--update-latency", "0", "--workers", "2", "--cache", str(cache),
                              "--out", str(out)], stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 300
