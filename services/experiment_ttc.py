@@ -4,7 +4,8 @@
         [--grid 51] [--t-max 60] [--update-latency model|measured|SECONDS] [--workers N]
         [--latency-sweep L1,L2,...] [--evader-grid 101] [--vhat-quantum 0.01] --out DIR
 
-Writes DIR/ttc.npz (x0, ttc_<case>, params), DIR/summary.json, DIR/fig6_5.png, DIR/diff.png;
+Writes DIR/ttc.npz (x0, ttc_<case>, params), DIR/summary.json, DIR/fig6_5.png, DIR/diff.png,
+DIR/i_vs_vstar.png (case i against V*(x0));
 with --latency-sweep DIR/latency.json and DIR/latency.png instead (cases i and ii, ii once per
 latency). The games are sim/pursuit_ttc's (the services' estimator, laws, update and evader in
 lockstep). Files are rewritten as games finish (`complete: false` until the last); Ctrl-C keeps
@@ -318,10 +319,12 @@ def run(args) -> int:
                                  Progress(args.games, "time-to-capture"), flush)
     x0, ttc, vstar, summ = flush(results, complete)
     if len(results) >= 3:
-        from .figures_ttc import draw_diff, draw_fig6_5
+        from .figures_ttc import draw_diff, draw_fig6_5, draw_vstar
         draw_fig6_5(x0, ttc, game, p, out / "fig6_5.png")
         if "ii" in ttc and "i" in ttc:
             draw_diff(x0, ttc["ii"] - ttc["i"], game, p, out / "diff.png", "t_ii - t_i (s)")
+        if "i" in ttc:
+            draw_vstar(x0, ttc["i"], vstar, game, p, out / "i_vs_vstar.png")
     parts = ", ".join(f"{c} {summ['captured_pct'][c]:.1f}%" for c in args.cases)
     l1s = ", ".join(f"{k[3:-4]} {v:.1f}%" for k, v in summ.items()
                     if k.startswith("l1_") and k.endswith("_pct") and v is not None)

@@ -88,3 +88,33 @@ def draw_latency(rows: list, path: Path) -> None:
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def draw_vstar(x0: np.ndarray, t_i: np.ndarray, vstar: np.ndarray, game, p, path: Path) -> None:
+    """Case (i) against V*(x0): capture time vs V* at every start (the diagonal is agreement),
+    and t_i - V* over x0."""
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.6))
+    ok = np.isfinite(t_i) & np.isfinite(vstar)
+    top = float(max(np.max(t_i[ok], initial=1.0), np.max(vstar[ok], initial=1.0)))
+    a.plot(vstar[ok], t_i[ok], ".", ms=2, alpha=0.5)
+    a.plot([0, top], [0, top], "k-", lw=0.8, label="t_i = V*(x0)")
+    a.set_xlabel("V*(x0) (s, HJI solution)")
+    a.set_ylabel("case (i) time to capture (s)")
+    a.set_title(f"case (i) vs V* ({int(ok.sum())} starts)")
+    a.legend(loc="upper left", fontsize=8)
+    a.set_aspect("equal")
+    if ok.sum() >= 3:
+        diff = t_i[ok] - vstar[ok]
+        m = float(np.percentile(np.abs(diff), 98)) or 1.0
+        cs = _tri(b, x0[ok], diff, np.linspace(-m, m, 21), "RdBu_r")
+        fig.colorbar(cs, ax=b, label="t_i - V*(x0) (s)")
+    _circles(b, game)
+    b.set_aspect("equal")
+    b.set_xlim(-p.bound, p.bound)
+    b.set_ylim(-p.bound, p.bound)
+    b.set_xlabel("x1")
+    b.set_ylabel("x2")
+    b.set_title("t_i - V*(x0) over x0")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -59,8 +59,8 @@ def run50(tmp_path_factory, vf, cache):
 
 def test_the_file_contract(run50):
     out, _ = run50
-    assert sorted(p.name for p in out.iterdir()) == ["diff.png", "fig6_5.png", "summary.json",
-                                                     "ttc.npz"]
+    assert sorted(p.name for p in out.iterdir()) == ["diff.png", "fig6_5.png", "i_vs_vstar.png",
+                                                     "summary.json", "ttc.npz"]
     d = np.load(out / "ttc.npz")
     assert sorted(d.files) == ["params", "ttc_i", "ttc_ii", "ttc_iii", "ttc_ip", "x0"]
     assert d["x0"].shape == (50, 2)
