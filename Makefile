@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(BIN)/python tests/bench/bench_planner.py
 	$(BIN)/python tests/bench/bench_speed_estimate.py
 	$(BIN)/python tests/bench/bench_sensors.py
+	$(BIN)/python tests/bench/bench_netns.py
 
 clean:
 	rm -rf $(VENV) runs tests/bench/out
