@@ -102,8 +102,10 @@ def test_fuzz_a_truncated_or_mutated_line_is_rejected_or_parsed_consistently(r, 
         got = parse_line(mutated)
     except CricketLineError:
         return
-    # accepted only if it is itself a valid line (up to a line ending and leading zeros)
+    # accepted only if it is itself a valid line (up to a line ending, leading zeros and the
+    # firmware version, which any x.y firmware may print and the reading does not keep)
     norm = re.sub(rb"(DB|DR|TM|TS)=0+(?=[0-9])", rb"\1=", mutated.rstrip(b"\r\n"))
+    norm = re.sub(rb"\AVR=[0-9]{1,3}\.[0-9]{1,3},", b"VR=2.0,", norm)
     assert format_line(got).encode() == norm
 
 
