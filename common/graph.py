@@ -169,7 +169,10 @@ PURSUIT = ScenarioSchema(
         "evader": NodeKind("evader", ("truth", "event"), ("d",)),
         "control-update": NodeKind(
             "control-update", ("estimate", "event"), ("partition",),
-            (P("update_pause", "float", 0.1, 0, 60, doc="pause between updates (s)"),)),
+            (P("update_pause", "float", 0.1, 0, 60, doc="pause between updates (s)"),
+             P("ve_hat_max", "float", None, 0, 100, open_lo=True,
+               doc="largest evader speed the update assumes (< vp; absent: 0.99 vp); "
+                   "estimates above it are clamped and counted"))),
     },
     nodes=("plant", "pursuer", "control-update", "evader"),
 )
@@ -376,6 +379,9 @@ def validate(raw: dict, source: str, overrides: dict | None = None,
         own = {k: v for k, v in n.items() if k not in NODE_KEYS}
         own.update((node_overrides or {}).get(name, {}))
         own = check_params(kind.params, own, where, source)
+        if own.get("ve_hat_max") is not None and not own["ve_hat_max"] < params["vp"]:
+            raise GraphError(f"{source}: {where}ve_hat_max = {own['ve_hat_max']:g} must be "
+                             f"below vp = {params['vp']:g} (the update needs ve_hat < vp)")
         nodes.append(Node(name, n["machine"], kind.service, ins, outs, own, robot))
 
     names = [n.name for n in nodes]

@@ -9,6 +9,7 @@ from swerve.common.pursuit.partition import (construct_partition, eq520_partitio
                                      sigma2_exits_by_dulac, update_partition)
 from swerve.common.hj.solvers import solve_hji
 from swerve.sim.pursuit_sim import play
+from helpers import minimax_errors
 
 
 def test_update_at_zero_speed_is_p0(game, grid51):
@@ -161,8 +162,11 @@ def test_update_rejects_an_evader_as_fast_as_the_pursuer(game, grid51):
 def test_minimax_pursuer_captures_near_the_pursuer(game, controls, x0):
     """Issue 10 item 6: three of the 6/200 starts the minimax pursuer of grid 51 did not capture
     in 60 s (V* smeared behind the pursuer: the evader crossed its barrier every loop, V* along
-    the game rising 5.6 -> 7.3 s each time). With V* from the issue-10 solver all are captured;
-    at grid 51 (dx = 0.4 against l = 0.75) the capture times stay within half of V*(x0)."""
+    the game rising 5.6 -> 7.3 s each time). With V* from the issue-10 solver all are captured.
+    This checks capture only (the bound below is loose on purpose): near the pursuer grid 51
+    cannot resolve the barrier's end at the capture disc and a game may lose a loop (3.1 s);
+    the capture *times* are checked at grid 201 by
+    test_minimax_capture_times_agree_with_v_star_near_the_pursuer."""
     grid = Grid(51, 10.0)
     vf = solve_hji(game, grid)
     tr = play(game, np.array(x0), lambda x: pursuer_optimal_u(x, vf, game, controls),
@@ -170,3 +174,28 @@ def test_minimax_pursuer_captures_near_the_pursuer(game, controls, x0):
     assert tr.captured
     v = grid.interpolate(vf.V, np.array(x0))
     assert abs(tr.capture_time - v) <= 0.5 * v
+
+
+MINIMAX_TOL_S = 0.5  # 5 plant periods; measured max 0.44 s over 36 smooth starts at grid 201
+MINIMAX_L1 = 0.05  # measured 3.1 % (python tests/bench/bench_minimax.py 40 201 3)
+@pytest.mark.slow
+def test_minimax_capture_times_agree_with_v_star_near_the_pursuer(game, controls):
+    """Issue 10 item 6 / Fig. 6.5 case (i): both players minimax on V*, starts near the pursuer
+    ([-3, 3]^2, where session 3 measured L1 64 % at grid 51). Measured (bench_minimax.py): at
+    grid 51 and 101 the barrier's end at the capture disc is not resolved (dx 0.4 / 0.2 against
+    l = 0.75): the evader slips past at |x| ~ 0.77-0.82 and the game loses a loop (+3.1 s and
+    more), or the evader's own V* walks it into capture (-2.5 s); at grid 201 the capture time
+    is V*(x0) within 0.5 s (5 periods) at every start away from a jump of V*, L1 <= 5 %.
+    Grid 51 fails this (L1 ~ 60 %)."""
+    rng = np.random.default_rng(0)
+    starts = []
+    while len(starts) < 16:
+        x = rng.uniform(-3.0, 3.0, 2)
+        if np.hypot(*x) > game.l:
+            starts.append(x)
+    rows, left_out = minimax_errors(game, controls, 201, starts)  # helpers: both on V* of 201
+    assert len(rows) >= 12, left_out
+    err = np.array([r[0] for r in rows])
+    v = np.array([r[1] for r in rows])
+    assert np.all(np.abs(err) <= MINIMAX_TOL_S), list(zip(err.round(2), v.round(2)))
+    assert np.abs(err).sum() / v.sum() <= MINIMAX_L1

@@ -2,6 +2,7 @@
 partitions as the cold update_partition, for less work."""
 
 import numpy as np
+import pytest
 
 from swerve.common.grid import Grid
 from swerve.common.hj.solvers import solve_hjb
@@ -56,8 +57,63 @@ def test_a_start_above_the_solution_is_detected_and_solved_cold(game, grid51):
     assert np.max(np.abs(from_low.V[f] - high.V[f])) <= TOL_S
 
 
-def test_the_updater_keeps_a_bounded_number_of_solutions(game):
-    upd = PartitionUpdater(game, Grid(31, 10.0), keep=3)
-    for ve in (0.5, 0.6, 0.7, 0.8, 0.9):
+def test_the_updater_keeps_a_bounded_spread_ladder(game):
+    """keep bounds the kept updates; the one dropped is the closest in ve_hat to another (the
+    newest and the lowest stay), so the ladder stays spread over the estimates seen."""
+    upd = PartitionUpdater(game, Grid(31, 10.0), keep=4)
+    for ve in (0.5, 0.9, 1.3, 1.31, 1.32, 1.33):
         upd.update(ve)
-    assert [u.ve_hat for u in upd._kept] == [0.7, 0.8, 0.9]
+    kept = sorted(u.ve_hat for u in upd._kept)
+    assert len(kept) == 4 and kept[0] == 0.5 and 1.33 in kept and 0.9 in kept, kept
+
+
+def test_a_falling_estimate_starts_warm_from_the_ladder_below(game, grid51):
+    """Issue 10 (session 4): falls went cold once every kept estimate lay above (the oldest
+    were dropped first). With the ladder a fall below the recent estimates starts from the
+    kept value just below it, and equals the cold update."""
+    upd = PartitionUpdater(game, grid51, keep=6)
+    for ve in (0.5, 0.8, 1.0, 1.1, 1.2, 1.22, 1.24, 1.26, 1.28, 1.3):
+        upd.update(ve)
+    assert 0.8 in [u.ve_hat for u in upd._kept] or 1.0 in [u.ve_hat for u in upd._kept]
+    warm = upd.update(1.05)
+    assert upd.last_start == "warm" and upd.counts["cold_below"] == 0, upd.counts
+    cold = update_partition(game, 1.05, grid51)
+    assert np.array_equal(warm.partition.labels, cold.partition.labels)
+    assert upd.update(0.3).value is not None and upd.last_start == "cold"
+    assert upd.counts["cold_below"] == 1
+
+
+def test_the_speed_the_update_assumes_is_clamped_quantised_and_says_so(game):
+    from swerve.common.errors import InvalidParameter
+    from swerve.common.pursuit.partition import (ABOVE, BELOW, INSIDE, VE_HAT_QUANTUM,
+                                                 ve_hat_for_update)
+    assert VE_HAT_QUANTUM == 0.01
+    assert ve_hat_for_update(1.004, game) == (1.0, INSIDE)
+    assert ve_hat_for_update(1.006, game) == (1.01, INSIDE)
+    assert ve_hat_for_update(2.36, game) == (0.99 * game.vp, ABOVE)  # the session-3 overshoot
+    assert ve_hat_for_update(1.976, game) == (0.99 * game.vp, INSIDE)  # rounds to the top
+    assert ve_hat_for_update(-0.2, game) == (0.0, BELOW)
+    assert ve_hat_for_update(1.7, game, ve_hat_max=1.5) == (1.5, ABOVE)
+    assert ve_hat_for_update(1.2345, game, quantum=0.0) == (1.2345, INSIDE)
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(InvalidParameter, match="finite"):
+            ve_hat_for_update(bad, game)
+    with pytest.raises(InvalidParameter, match="ve_hat_max"):
+        ve_hat_for_update(1.0, game, ve_hat_max=game.vp)
+
+
+def test_a_few_falls_from_a_smaller_speed_stay_warm_and_equal_the_cold_update(game, grid51):
+    """The operator is not exactly monotone in ve (a node's step shrinks as ve grows): from
+    ve 1.38 three values fall on the way to 1.4. Session 3 then solved cold as well (twice the
+    work: 16-38 such fall-backs per default run, 117-142 ms median each at load 5-16); the few
+    falls are let through (kernels.fmsl_from) and the result is the cold one."""
+    upd = PartitionUpdater(game, grid51)
+    upd.update(1.38)
+    warm = upd.update(1.4)
+    assert upd.last_start == "warm" and 0 < warm.value.falls <= 32, warm.value.falls
+    assert upd.counts["warm_with_falls"] == 1 and upd.counts["fell_back"] == 0
+    cold = update_partition(game, 1.4, grid51)
+    assert np.array_equal(warm.partition.labels, cold.partition.labels)
+    f = cold.value.finite
+    assert np.array_equal(warm.value.finite, f)
+    assert np.max(np.abs(warm.value.V[f] - cold.value.V[f])) <= TOL_S

@@ -409,20 +409,21 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
                         size = heap_push(keys, items, size, cand, m)
     ok, evals_s, _ = band_sweeps(z, touched, touched.copy(), imin, imax, jmin, jmax, kind,
                                  n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm,
-                                 ubest, False)
+                                 ubest, -1)
     return z, touched, evals + evals_s, ok
 
 
 @nb.njit(cache=True)
 def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo2, dx, h, fu,
                 ja, ev,
-                ev_scale, discs, prm, ubest, rising):
+                ev_scale, discs, prm, ubest, max_falls):
     """Gauss-Seidel sweeps on the band (in place on z, touched, dirty): a node is recomputed only
     while one of its neighbours changed by more than eps (in time units) since it was last
     computed; a node that turns positive adds its neighbours to the band. Returns (ok, node
-    evaluations, fell): fell counts nodes whose value dropped by more than eps, which cannot
-    happen from a start below the solution (monotone operator) -- with rising=True the first
-    such drop stops the sweeps (the caller's start was not a lower bound; kernels.fmsl_from)."""
+    evaluations, fell): fell counts values that dropped by more than eps, which cannot happen
+    from a start below the solution of a monotone operator. max_falls >= 0: more falls than
+    that stop the sweeps (ok False: the caller's start was not a lower bound, kernels.fmsl_from);
+    < 0: never stop for falls (the cold solve)."""
     lam, z_cap, eps, max_sweeps = prm.lam, prm.z_cap, prm.eps, prm.max_sweeps
     tol = lam * eps
     evals = 0
@@ -451,7 +452,7 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
                     continue
                 if cand < z[k]:
                     fell += 1
-                    if rising:
+                    if 0 <= max_falls < fell:
                         return False, evals, fell
                 z[k] = cand
                 for di in range(-1, 2):
@@ -477,14 +478,23 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
 
 
 @nb.njit(cache=True)
-def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
+def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm,
+              max_falls):
     """The FMSL's fixed point started from z0, a lower bound of it (the warm start of the
     recursive update, partition.PartitionUpdater): no march, only band sweeps over touched0 (the
     previous band: every node whose foot cell can hold a positive value) with every node dirty.
     From a lower bound the monotone operator only raises values, and the sweeps end at the same
-    least fixed point as fmsl (within eps). A value that falls by more than eps proves z0 was
-    not a lower bound: then ok is False and the caller solves cold. Returns (z, touched, node
-    evaluations, ok)."""
+    least fixed point as fmsl (within eps).
+
+    The discrete operator is not exactly monotone in the evader's speed (the step h of a node
+    shrinks as ve grows), so a start from a smaller ve can lie a little above the new solution
+    at a few nodes (measured: 1-4 nodes of 1200-2300 at grid 51, ve_hat 1.3-1.94). The sweeps
+    are the same contraction from any start -- an iterate above the fixed point comes down, it
+    cannot stop early while it moves by more than eps -- so up to max_falls falls are let
+    through (the result then matched the cold one: labels identical, |dV| <= 5.5e-4 s). More
+    falls mean z0 was not a lower bound (say the value of a larger ve, from which unreachable
+    nodes would decay only by exp(-lam h) per sweep): ok is False and the caller solves cold.
+    Returns (z, touched, node evaluations, ok, falls)."""
     nn = n1 * n2
     z = z0.copy()
     touched = touched0.copy()
@@ -502,11 +512,11 @@ def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
             imin, imax = min(imin, i), max(imax, i)
             jmin, jmax = min(jmin, j), max(jmax, j)
     if imax < 0:
-        return z, touched, 0, True
+        return z, touched, 0, True, 0
     ok, evals, fell = band_sweeps(z, touched, touched.copy(), imin, imax, jmin, jmax, kind,
                                   n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm,
-                                  ubest, True)
-    return z, touched, evals, ok and fell == 0
+                                  ubest, max_falls)
+    return z, touched, evals, ok and fell <= max_falls, fell
 
 
 @nb.njit(cache=True)

@@ -65,6 +65,7 @@ class ValueFunction:
     # it is what a warm start (solve's start=) needs. None for the classic method.
     touched: np.ndarray | None = field(default=None, repr=False)
     warm: bool = False  # solved from a given start (fmsl_from) rather than cold
+    falls: int = 0  # warm: values that fell below the start on the way (kernels.fmsl_from)
 
     @property
     def finite(self) -> np.ndarray:
@@ -74,6 +75,10 @@ class ValueFunction:
 # lam * horizon of the HJI: small, so V* stays sharp where the evader escapes (Isaacs' condition
 # tests) and close to linear interpolation in V (V(0, 5) -> 4.25 s as the grid refines).
 LAM_SCALE = 0.15
+# a warm start may see this many values fall before it is judged not a lower bound and the
+# solve goes cold (kernels.fmsl_from: 1-4 falls measured on starts from a smaller ve, hundreds
+# from a larger one)
+WARM_MAX_FALLS = 32
 REACH_FACTOR = 10.0  # nodes are propagated while V < REACH_FACTOR * horizon
 # The fixed-law HJB (the sigma_2 update) trades two errors with lam: too small and the reach set
 # shrinks at its border (the evader re-enters sigma_2 from sigma_1 and the switched law cycles);
@@ -229,13 +234,15 @@ def solve(dyn: GridDynamics, grid: Grid, kind: np.ndarray, settings: SolverSetti
     t0 = time.perf_counter()
     touched = None
     warm = False
+    falls = 0
     if settings.method == "fmsl":
         ok = False
         if start is not None and start.touched is not None and start.grid == grid:
-            z, touched, pops, ok = K.fmsl_from(start.z, start.touched, kind_flat, n1, n2,
-                                               grid.lo1, grid.lo2, grid.dx, h, fu, ja, ev, scale,
-                                               dt, prm)
+            z, touched, pops, ok, falls = K.fmsl_from(start.z, start.touched, kind_flat, n1, n2,
+                                                      grid.lo1, grid.lo2, grid.dx, h, fu, ja, ev,
+                                                      scale, dt, prm, WARM_MAX_FALLS)
             warm = bool(ok)
+            falls = int(falls) if warm else 0
         if not ok:
             z, touched, pops, ok = K.fmsl(kind_flat, n1, n2, grid.lo1, grid.lo2, grid.dx, h,
                                           fu, ja, ev, scale, dt, prm)
@@ -250,7 +257,7 @@ def solve(dyn: GridDynamics, grid: Grid, kind: np.ndarray, settings: SolverSetti
     V = _z_to_v(z, lam, (n1, n2))
     V[V > settings.horizon] = np.inf
     return ValueFunction(grid, V, nodes, iters, settings.method, seconds, settings.horizon, lam,
-                         z, touched, warm)
+                         z, touched, warm, falls)
 
 
 def _z_to_v(z: np.ndarray, lam: float, shape: tuple[int, int]) -> np.ndarray:

@@ -150,6 +150,47 @@ def _update(game: Game, ve_hat: float, grid: Grid, controls: Controls, p0: Parti
                   vf.seconds)
 
 
+# The speed the update assumes for an estimate (one place; sim/pursuit_ttc's memo and the
+# control-update service both use ve_hat_for_update): clamped into the declared range
+# [0, ve_hat_max], ve_hat_max < vp (the update needs ve_hat < vp: the far-field closing speed
+# vp - ve_hat and Example 4's Dulac bound), by default 0.99 vp, then rounded to the quantum.
+VE_HAT_MAX_RATIO = 0.99
+# 0.01: sigma_2 moves by a few nodes per 0.01 of ve_hat at grid 51-201 (a cell is 0.1-0.4 m);
+# an estimate that stays within half a quantum of the last one is answered by the kept update
+VE_HAT_QUANTUM = 0.01
+BELOW, INSIDE, ABOVE = -1, 0, 1
+
+
+def ve_hat_top(game: Game, ve_hat_max: float | None = None) -> float:
+    """The largest evader speed the update assumes: ve_hat_max (declared, < vp) or 0.99 vp."""
+    top = VE_HAT_MAX_RATIO * game.vp if ve_hat_max is None else float(ve_hat_max)
+    if not (math.isfinite(top) and 0.0 < top < game.vp):
+        raise InvalidParameter(
+            f"ve_hat_max must lie in (0, vp) = (0, {game.vp:g}), got {ve_hat_max!r}")
+    return top
+
+
+def ve_hat_for_update(ve_hat: float, game: Game, ve_hat_max: float | None = None,
+                      quantum: float = VE_HAT_QUANTUM) -> tuple[float, int]:
+    """(v, clamp): the speed the update assumes for the estimate ve_hat and where ve_hat lay.
+
+    v = ve_hat clamped into [0, top] (ve_hat_top) and rounded to `quantum` (0: not rounded);
+    clamp is BELOW (< 0), ABOVE (> top) or INSIDE. The estimate of Eq. 6.21 is a norm of a
+    noisy velocity and overshoots (measured up to 3.1 for ve = 1, vp = 2, README), while the
+    update is defined only for ve_hat < vp: the caller counts what was clamped. A non-finite
+    estimate raises InvalidParameter."""
+    if not math.isfinite(ve_hat):
+        raise InvalidParameter(f"ve_hat must be a finite speed, got {ve_hat!r}")
+    if quantum < 0 or not math.isfinite(quantum):
+        raise InvalidParameter(f"the ve_hat quantum must be >= 0, got {quantum!r}")
+    top = ve_hat_top(game, ve_hat_max)
+    clamp = BELOW if ve_hat < 0.0 else ABOVE if ve_hat > top else INSIDE
+    v = min(max(ve_hat, 0.0), top)
+    if quantum > 0:
+        v = min(round(v / quantum) * quantum, top)
+    return v, clamp
+
+
 class PartitionUpdater:
     """The control solved recursively (contribution 2, Sec. 6.3.4): successive updates for the
     estimates ve_hat_1, ve_hat_2, ... of one game reuse what earlier ones computed.
@@ -160,27 +201,34 @@ class PartitionUpdater:
       a slower one does, and sooner), so z(ve) <= z(ve') for ve <= ve': the value of the largest
       kept ve_hat at or below the new one is a lower bound, and the FMSL starts from it
       (kernels.fmsl_from: band sweeps, no march). The discrete operator's monotonicity in ve is
-      checked, not assumed: a value that falls during the sweeps sends the update cold.
-    - For a smaller ve_hat than every kept one the previous values are an upper bound, which the
-      least-fixed-point iteration cannot start from (it would stop at a larger fixed point, and
-      an unreachable node's value decays only by exp(-lam h) per step): cold. The estimates of a
-      game converge, so after the first few updates a kept value lies just below the new one.
-    - An estimate equal to a kept one returns that update.
-    `keep` updates are kept (about 8 n^2 bytes each), the oldest dropped first.
+      checked, not assumed: a few values falling during the sweeps are let through
+      (`warm_with_falls`: 1-4 nodes measured, solvers.WARM_MAX_FALLS), more send the update
+      cold (`fell_back`).
+    - Falling estimates start from below too: the kept updates are a ladder over ve_hat, not a
+      queue -- when one must go, it is the one closest in ve_hat to another kept one (the
+      newest and the lowest stay), so a fall finds a kept value close below it. Starting from
+      the kept value *above* would be an upper bound, which the least-fixed-point sweeps cannot
+      start from (they stop at a larger fixed point, and an unreachable node's value decays only
+      by exp(-lam h) per sweep). Only a fall below every kept ve_hat goes cold (`cold_below`).
+    - An estimate equal to a kept one returns that update (`reused`; with the service's
+      quantum, ve_hat_for_update, every estimate within half a quantum of a kept one).
+    `keep` updates are kept (about 18 n^2 bytes each: 1.5 MB at grid 201 for 32).
     """
 
     def __init__(self, game: Game, grid: Grid, controls: Controls = Controls(),
-                 p0: Partition | None = None, keep: int = 16, warm: bool = True) -> None:
-        if keep < 1:
-            raise InvalidParameter(f"keep must be >= 1, got {keep}")
+                 p0: Partition | None = None, keep: int = 32, warm: bool = True) -> None:
+        if keep < 2:
+            raise InvalidParameter(f"keep must be >= 2, got {keep}")
         self.game, self.grid, self.controls = game, grid, controls
         self.p0 = initial_partition(game, grid) if p0 is None else p0
         self.u_node = _sigma1_u(game, grid, controls, self.p0)
         self.u_node.flags.writeable = False
         self.u_tables = law_tables(game, grid, self.u_node, controls)
         self.keep, self.warm = keep, warm
-        self._kept: list[Update] = []  # oldest first
-        self.counts = {"warm": 0, "cold": 0, "reused": 0, "fell_back": 0}
+        self._kept: list[Update] = []  # in the order computed
+        self.counts = {"warm": 0, "cold": 0, "reused": 0, "fell_back": 0, "cold_below": 0,
+                       "warm_with_falls": 0}
+        self.last_start = ""  # how the last update started: warm | cold | reused | fell_back
 
     def update(self, ve_hat: float) -> Update:
         """The update for ve_hat, equal to update_partition(game, ve_hat, grid) within the
@@ -189,6 +237,7 @@ class PartitionUpdater:
         for up in self._kept:
             if up.ve_hat == ve_hat:
                 self.counts["reused"] += 1
+                self.last_start = "reused"
                 return up
         start = None
         if self.warm:
@@ -199,15 +248,40 @@ class PartitionUpdater:
                      start, self.u_tables)
         if up.value is not None:
             if up.value.warm:
-                self.counts["warm"] += 1
+                self.last_start = "warm"
+            elif start is not None:
+                self.last_start = "fell_back"
             else:
-                self.counts["cold"] += 1
-                if start is not None:
-                    self.counts["fell_back"] += 1
+                self.last_start = "cold"
+                if self.warm and any(k.value is not None for k in self._kept):
+                    self.counts["cold_below"] += 1
+            self.counts["warm" if up.value.warm else "cold"] += 1
+            self.counts["warm_with_falls"] += int(up.value.falls > 0)
+            if self.last_start == "fell_back":
+                self.counts["fell_back"] += 1
+        else:
+            self.last_start = "cold"
         self._kept.append(up)
         if len(self._kept) > self.keep:
-            self._kept.pop(0)
+            self._kept.pop(self._evict())
         return up
+
+    def _evict(self) -> int:
+        """Index of the kept update to drop: of all but the newest and the lowest, the one with
+        the smallest ve_hat gap to a neighbour (ties: the oldest) -- the ladder stays spread."""
+        newest = len(self._kept) - 1
+        lowest = min(range(len(self._kept)), key=lambda i: self._kept[i].ve_hat)
+        ves = sorted(up.ve_hat for up in self._kept)
+        best, best_gap = None, math.inf
+        for i, up in enumerate(self._kept):
+            if i in (newest, lowest):
+                continue
+            k = ves.index(up.ve_hat)
+            gap = min(ves[k] - ves[k - 1] if k > 0 else math.inf,
+                      ves[k + 1] - ves[k] if k + 1 < len(ves) else math.inf)
+            if gap < best_gap:
+                best, best_gap = i, gap
+        return 0 if best is None else best
 
 
 def sigma2_exits_by_dulac(game: Game) -> bool:

@@ -100,6 +100,8 @@ def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
         "thm10": st["control-update"].get("thm10"),
         "check_ms": st["control-update"].get("check_ms", summary([])),
         "update_starts": st["control-update"].get("update_starts"),
+        # estimates outside the update's declared range [0, ve_hat_max], clamped (counted)
+        "ve_hat_clamped": st["control-update"].get("ve_hat_clamped"),
         "latency_ms": latency,
         "e2e_estimate_to_partition_ms": st["pursuer"].get("e2e_estimate_to_partition_ms",
                                                           summary([])),
