@@ -54,6 +54,10 @@ def session_config(mode: str = "peer", listen: list[str] | None = None,
     return c
 
 
+class BusError(SwerveError, ConnectionError):
+    """A session that cannot be opened: no router at the endpoints, a port taken, ..."""
+
+
 class UndeclaredTopic(SwerveError, KeyError):
     """A node subscribed to or published on a topic its launch graph does not declare."""
 
@@ -84,7 +88,14 @@ class Bus:
             root = f"swerve/{declared['game']}/"
             self._may_read = {root + t for t in declared["inputs"]}
             self._may_write = {root + t for t in declared["outputs"]}
-        self.session = zenoh.open(session_config(**config))
+        try:
+            self.session = zenoh.open(session_config(**config))
+        except zenoh.ZError as exc:  # one line for the user, not Zenoh's Rust source location
+            where = ", ".join(config.get("connect") or config.get("listen") or []) or "peers"
+            why = str(exc).split("!  at ")[0].split("  at /")[0].strip().rstrip("!")
+            raise BusError(f"{name}: cannot reach the bus at {where} (is the router or "
+                           f"launcher running?): {why}") from None
+        self._closed = False
         self.stats: dict[str, TopicStats] = {}
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._seq: dict[str, int] = {}
@@ -110,7 +121,10 @@ class Bus:
                                   f"node does not declare")
 
     def publish(self, topic: str, build) -> object:
-        """build(header) -> message; stamps it, encodes it and puts it on the topic."""
+        """build(header) -> message; stamps it, encodes it and puts it on the topic. After
+        close() nothing is sent (a callback still running at shutdown; None)."""
+        if self._closed:
+            return None
         typ, cc, prio, express = self.qos(topic)
         pub = self._pubs.get(topic)
         if pub is None:
@@ -139,6 +153,8 @@ class Bus:
         st = self.stats.setdefault(topic, TopicStats())
 
         def cb(sample: zenoh.Sample) -> None:
+            if self._closed:  # shutting down: a late sample is not handled
+                return
             now = time.monotonic()
             try:
                 msg = M.decode(sample.payload.to_bytes(), typ)
@@ -159,6 +175,8 @@ class Bus:
             try:
                 on_msg(msg)
             except Exception:  # a handler bug must not kill the subscriber thread
+                if self._closed:  # the session closed under a running handler: shutdown
+                    return
                 log.exception("%s: handler for %s failed", self.name, topic)
 
         self._subs.append(self.session.declare_subscriber(self.key(topic), cb))
@@ -199,6 +217,7 @@ class Bus:
                 if s.sent or s.received or s.rejected}
 
     def close(self) -> None:
+        self._closed = True
         try:
             self._token.undeclare()
             self.session.close()

@@ -19,6 +19,8 @@ from ..common.graph import PURSUIT
 GAME_DEFAULTS = {spec.name: spec.default for spec in PURSUIT.params}
 
 
+from .graph_loader import find_graph, shipped_names
+from .logs import DEFAULT_LEVEL, LEVELS
 from .usage import OneLineParser as _Parser
 from .usage import UsageError
 
@@ -76,84 +78,148 @@ def _out_file(path: Path, flag: str, suffix: str) -> Path:
     return path
 
 
+def _d(name: str, scenario: str = "pursuit") -> str:
+    """'default: the graph's, X' for a `swerve run` option that overrides a graph parameter."""
+    from ..common.graph import SCHEMAS
+
+    spec = next(s for s in SCHEMAS[scenario].params if s.name == name)
+    shown = "drawn from --seed" if spec.default is None else \
+        " ".join(map(str, spec.default)) if isinstance(spec.default, list) else spec.default
+    return f"default: the graph's, {shown}"
+
+
 def _build() -> argparse.ArgumentParser:
-    p = _Parser(prog="swerve", description="Partition-based pursuit-evasion control (Goode).")
-    sub = p.add_subparsers(dest="cmd", parser_class=_Parser)
-    solve = sub.add_parser("solve", help="compute a value function or a partition")
-    ssub = solve.add_subparsers(dest="what", parser_class=_Parser)
+    from .. import __version__
+
+    p = _Parser(prog="swerve", description="Partition-based pursuit-evasion control after "
+                "Goode's dissertation: the games in real time over Zenoh, the batch experiments, "
+                "the solvers. Exit codes: 0 done, 2 bad input, 3 a service failed, 4 not ready, "
+                "130 interrupted (README, Exit codes).")
+    p.add_argument("--version", action="version", version=f"swerve {__version__}",
+                   help="print the version and exit")
+    p.add_argument("--log-level", choices=LEVELS, default=DEFAULT_LEVEL,
+                   help="console (stderr) log level of this command and the services it starts "
+                   "(given anywhere on the line); the services' own <name>.log files keep INFO")
+    sub = p.add_subparsers(dest="cmd", parser_class=_Parser, metavar="COMMAND")
+    solve = sub.add_parser("solve", help="compute a value function or a partition",
+                           description="Solve the HJI problem for V* (Eq. 2.38/5.32) or the "
+                           "sigma_2 partition update for an estimate of ve (Sec. 5.4).")
+    ssub = solve.add_subparsers(dest="what", parser_class=_Parser, metavar="WHAT")
     for name in ("hji", "partition"):
-        s = ssub.add_parser(name)
-        s.add_argument("--vp", type=_spec("pursuit", "vp", "--vp"), default=GAME_DEFAULTS["vp"])
+        s = ssub.add_parser(name, help="V* of the game by FMSL or value iteration" if
+                            name == "hji" else "the partition for an estimate ve_hat")
+        s.add_argument("--vp", type=_spec("pursuit", "vp", "--vp"), default=GAME_DEFAULTS["vp"],
+                       help="pursuer speed")
         if name == "hji":
             s.add_argument("--ve", type=_spec("pursuit", "ve", "--ve"),
-                           default=GAME_DEFAULTS["ve"])
-            s.add_argument("--method", choices=("fmsl", "classic"), default="fmsl")
+                           default=GAME_DEFAULTS["ve"], help="evader speed (< vp)")
+            s.add_argument("--method", choices=("fmsl", "classic"), default="fmsl",
+                           help="fmsl: heap march + Gauss-Seidel sweeps; classic: value "
+                           "iteration over the whole grid")
         else:
             s.add_argument("--ve-hat", type=_spec("pursuit", "ve", "--ve-hat"),
-                           default=GAME_DEFAULTS["ve"])
-        s.add_argument("--r", type=_spec("pursuit", "r", "--r"), default=GAME_DEFAULTS["r"])
-        s.add_argument("--l", type=_spec("pursuit", "l", "--l"), default=GAME_DEFAULTS["l"])
+                           default=GAME_DEFAULTS["ve"], help="the estimate of ve (< vp)")
+        s.add_argument("--r", type=_spec("pursuit", "r", "--r"), default=GAME_DEFAULTS["r"],
+                       help="the pursuer's minimum turn radius")
+        s.add_argument("--l", type=_spec("pursuit", "l", "--l"), default=GAME_DEFAULTS["l"],
+                       help="capture radius")
         s.add_argument("--grid", type=_spec("pursuit", "grid", "--grid"),
-                       default=GAME_DEFAULTS["grid"])
+                       default=GAME_DEFAULTS["grid"], help="nodes per axis")
         s.add_argument("--bound", type=_spec("pursuit", "bound", "--bound"),
-                       default=GAME_DEFAULTS["bound"])
-        s.add_argument("--n-u", type=_count(101), default=3)
-        s.add_argument("--n-d", type=_count(720), default=36)
-        s.add_argument("--repeat", type=_count(1000), default=1)
-        s.add_argument("--out", type=Path, required=True)
+                       default=GAME_DEFAULTS["bound"], help="the box [-bound, bound]^2")
+        s.add_argument("--n-u", type=_count(101), default=3,
+                       help="pursuer controls u in [-1, 1] (at least 2)")
+        s.add_argument("--n-d", type=_count(720), default=36,
+                       help="evader headings (at least 4)")
+        s.add_argument("--repeat", type=_count(1000), default=1,
+                       help="solve this many times after a warm-up; print the timing JSON")
+        s.add_argument("--out", type=Path, required=True, help="the .npz to write")
     run = sub.add_parser("run", help="play a launch graph on this machine, every node its own "
-                         "process (the Sec. 6.5.1 game: deploy/one-machine.toml)")
+                         "process (the Sec. 6.5.1 game: deploy/one-machine.toml)",
+                         description="Play a game in real time on this machine: a Zenoh "
+                         "router in the launcher, every node its own supervised process, a "
+                         "free port and a fresh game id; writes runs/<stamp>/report.json and "
+                         "the figures. Options override the graph's [game.params].")
     # scenario-specific options default to None so that one given to the other scenario is
     # an error, not silently ignored; given ones override the graph's [game.params]
-    run.add_argument("--graph", type=Path, help="launch graph to play (default: the scenario's "
-                     "deploy/one-machine.toml or deploy/left-turn.toml)")
-    run.add_argument("--x0", type=float, nargs=2, metavar=("X1", "X2"), help="pursuit (2 0)")
-    run.add_argument("--seed", type=int)
-    run.add_argument("--grid", type=int, help="pursuit (51)")
-    run.add_argument("--case", choices=("i", "ii", "iii"), help="pursuit (iii)")
-    run.add_argument("--headless", action="store_true")
-    run.add_argument("--out", type=Path)
-    run.add_argument("--time-limit", type=float, help="pursuit (60 s)")
+    run.add_argument("--graph", help="launch graph to play: a file or a shipped graph's name "
+                     "(default: deploy/one-machine.toml, --scenario left-turn: "
+                     "deploy/left-turn.toml)")
+    run.add_argument("--x0", type=float, nargs=2, metavar=("X1", "X2"),
+                     help=f"pursuit: the initial relative state ({_d('x0')})")
+    run.add_argument("--seed", type=int, help=f"noise seed ({_d('seed')})")
+    run.add_argument("--grid", type=int,
+                     help=f"pursuit: nodes per axis of the partition grid ({_d('grid')})")
+    run.add_argument("--case", choices=("i", "ii", "iii"),
+                     help="pursuit: information case of Sec. 6.5.2, i perfect, ii estimated "
+                     f"speed, iii estimated position and speed ({_d('case')})")
+    run.add_argument("--headless", action="store_true",
+                     help="no status line, only the result line")
+    run.add_argument("--out", type=Path, help="a new or empty folder for the run "
+                     "(default: a new runs/<stamp>)")
+    run.add_argument("--time-limit", type=float,
+                     help=f"pursuit: game length bound in s ({_d('time_limit')})")
     run.add_argument("--update-pause", type=float, help="pursuit: seconds between control "
-                     "updates (0: on every new estimate, the default; the seed's is 0.1)")
+                     "updates (default: the graph's, 0 = on every new estimate; the seed's is 0.1)")
     run.add_argument("--scenario", choices=("pursuit", "left-turn"),
-                     help="pursuit: the Sec. 6.5.1 game (default); left-turn: Ch. 7 on two "
+                     help="pursuit: the Sec. 6.5.1 game (the default); left-turn: Ch. 7 on two "
                      "simulated robots")
-    run.add_argument("--speedup", type=float,
-                     help="left-turn: robots drive this many times faster (<= 12; 1)")
-    run.add_argument("--turn-x1", type=float, help="left-turn: where the pursuer turns (m); "
-                     "default drawn from --seed in [4.5, 5.35]")
-    ex = sub.add_parser("experiment", help="batch experiments (no wall clock)")
-    ex.add_argument("name", choices=("left-turn-region",))
-    ex.add_argument("--samples", type=_count(100000), default=100)
-    ex.add_argument("--turn", choices=("start", "random"), default="start",
+    run.add_argument("--speedup", type=float, help="left-turn: robots drive this many times "
+                     f"faster, <= 12 ({_d('speedup', 'left-turn')})")
+    run.add_argument("--turn-x1", type=float, help="left-turn: where the pursuer turns (m), in "
+                     f"[0.5, 5.35] ({_d('turn_x1', 'left-turn')} in [4.5, 5.35])")
+    ex = sub.add_parser("experiment", help="batch experiments (no wall clock)",
+                        description="Batch experiments: each has its own options "
+                        "(`swerve experiment NAME --help`).")
+    exsub = ex.add_subparsers(dest="experiment", parser_class=_Parser, metavar="NAME")
+    lt = exsub.add_parser("left-turn-region", help="Ch. 7: left-turn success over the starts "
+                          "Omega (Fig. 7.8), a batch Monte Carlo",
+                          description="Ch. 7 / Fig. 7.8: play the left turn in batch from "
+                          "random starts; writes DIR/region.json and the figure.")
+    lt.add_argument("--samples", type=_count(100000), default=100, help="starts to play")
+    lt.add_argument("--turn", choices=("start", "random"), default="start",
                     help="start: Fig. 7.8's setup; random: a random turn point + fault broadcast")
-    ex.add_argument("--clearance", type=_spec("left-turn", "clearance", "--clearance"),
-                    help="the planner's margin beyond l (m; 0.15)")
-    ex.add_argument("--no-guard", action="store_true",
+    lt.add_argument("--clearance", type=_spec("left-turn", "clearance", "--clearance"),
+                    help="the planner's margin beyond l in m (default: 0.15)")
+    lt.add_argument("--no-guard", action="store_true",
                     help="drop the planner's clearance term (Eq. 7.41 as printed)")
-    ex.add_argument("--seed", type=_spec("left-turn", "seed", "--seed"), default=0)
-    ex.add_argument("--out", type=Path, required=True)
-    la = sub.add_parser("launch", help="start one machine's services of a launch graph")
-    la.add_argument("graph", type=Path)
-    la.add_argument("--machine", required=True)
-    la.add_argument("--out", type=Path)
+    lt.add_argument("--seed", type=_spec("left-turn", "seed", "--seed"), default=0,
+                    help="seed of the starts and the noise")
+    lt.add_argument("--out", type=Path, required=True, help="a new or empty folder")
+    la = sub.add_parser("launch", help="start one machine's services of a launch graph",
+                        description="One machine's share of a launch graph: its router, its "
+                        "nodes as supervised processes; the graph's start_on machine referees "
+                        "and writes the report.")
+    la.add_argument("graph", help="the launch graph: a file or a shipped graph's name "
+                    f"({', '.join(shipped_names())})")
+    la.add_argument("--machine", required=True, help="which of the graph's machines this is")
+    la.add_argument("--out", type=Path, help="a new or empty folder (default: a new "
+                    "runs/<machine>-<stamp>)")
     la.add_argument("--ready-timeout", type=float, default=120.0, metavar="S",
-                    help="give up (exit 4) after waiting this long for the peers (120 s)")
+                    help="give up (exit 4) after waiting this long for the peers (s)")
     la.add_argument("--node", help="start this one node of the machine alone (joins the "
                     "machine's router if one runs)")
-    svc = sub.add_parser("service", help="run one service process")
+    svc = sub.add_parser("service", help="run one service process",
+                         description="One node of a game as a process (the launcher starts "
+                         "these; run by hand for a node on a machine of its own).")
     svc.add_argument("name", choices=("plant", "pursuer", "control-update", "evader", "irobot",
-                                      "world", "lt-evader", "lt-pursuer", "cricket"))
-    svc.add_argument("--config", type=Path, help="service config (JSON); irobot may do without")
+                                      "world", "lt-evader", "lt-pursuer", "cricket"),
+                     help="the node kind")
+    svc.add_argument("--config", type=Path, help="service config (JSON, as a launcher writes "
+                     "it); irobot may do without")
     svc.add_argument("--port", help="irobot: serial device path or pyserial URL")
-    svc.add_argument("--model", choices=("create", "roomba500", "create2"), help="irobot")
-    svc.add_argument("--connect", action="append", default=[], help="irobot: Zenoh endpoint")
+    svc.add_argument("--model", choices=("create", "roomba500", "create2"),
+                     help="irobot: the robot's OI model")
+    svc.add_argument("--connect", action="append", default=[],
+                     help="irobot: Zenoh endpoint to connect to (repeatable)")
     svc.add_argument("--game", default="swerve", help="irobot: game id (key prefix)")
     svc.add_argument("--robot", default="robot0", help="irobot: robot name")
     svc.add_argument("--out", type=Path, default=Path("."), help="irobot: folder for stats/log")
-    rs = sub.add_parser("robot-sim", help="a simulated iRobot on a pseudo-terminal")
-    rs.add_argument("--model", choices=("create", "roomba500", "create2"), default="create2")
+    rs = sub.add_parser("robot-sim", help="a simulated iRobot on a pseudo-terminal",
+                        description="A byte-accurate iRobot OI simulator behind a pty; runs "
+                        "until Ctrl-C.")
+    rs.add_argument("--model", choices=("create", "roomba500", "create2"), default="create2",
+                    help="the OI model to simulate")
     rs.add_argument("--print-port", action="store_true", help="print the device path first")
     rs.add_argument("--link", type=Path, help="stable symlink to create for the device")
     st = sub.add_parser("stop", help="e-stop: stop every robot of a game now, end the game")
@@ -163,9 +229,36 @@ def _build() -> argparse.ArgumentParser:
     st.add_argument("--game", help="only this game id")
     st.add_argument("--reason", default="operator", help="recorded in the report")
     plot = sub.add_parser("plot", help="draw a .npz written by `swerve solve`")
-    plot.add_argument("file", type=Path)
-    plot.add_argument("--out", type=Path, required=True)
+    plot.add_argument("file", type=Path, help="the .npz (V or partition labels)")
+    plot.add_argument("--out", type=Path, required=True, help="the .png to write")
+    _graft(sub, exsub)
     return p
+
+
+def _graft(top, experiments) -> None:
+    """Add the self-parsing subcommands' parsers (SUBCOMMAND_MODULES) to `swerve --help` and
+    `swerve experiment --help`, placed by their prog ("swerve NAME", "swerve experiment NAME",
+    or "swerve"/"swerve experiment" with subcommands of their own). Running them goes through
+    their module's dispatch; this is the listing and `--help`."""
+    places = {"swerve": top, "swerve experiment": experiments}
+    for module in SUBCOMMAND_MODULES:
+        mod = importlib.import_module(f"{__package__}.{module}")
+        build = getattr(mod, "parser", None) or getattr(mod, "_build")
+        parser = build()
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if subs:
+            action = subs[0]
+            helps = {c.dest: c.help for c in action._choices_actions}
+            members = [(parser.prog, n, sp, helps.get(n)) for n, sp in action.choices.items()]
+        else:
+            prefix, _, name = parser.prog.rpartition(" ")
+            members = [(prefix, name, parser, parser.description)]
+        for prefix, name, sp, text in members:
+            place = places.get(prefix)
+            if place is None or name in place.choices:
+                continue
+            place.choices[name] = sp  # argparse's own map (name -> parser)
+            place._choices_actions.append(place._ChoicesPseudoAction(name, (), text))
 
 
 def _solve(args) -> dict:
@@ -260,13 +353,12 @@ def _run(args) -> int:
     from .launcher import outcome_line, run
 
     if args.graph is not None:
-        if not args.graph.is_file():
-            raise UsageError(f"no such launch graph: {args.graph}")
-        g = load_graph(args.graph)
+        path = find_graph(args.graph)
+        g = load_graph(path)
         if args.scenario is not None and args.scenario != g.scenario:
             raise UsageError(f"--scenario {args.scenario} but {args.graph} is a {g.scenario} "
                              f"graph")
-        scenario, path = g.scenario, args.graph
+        scenario = g.scenario
     else:
         scenario = args.scenario or "pursuit"
         path = SHIPPED[scenario]
@@ -307,7 +399,49 @@ def _only_for(args, scenario: str, names: tuple) -> None:
 SUBCOMMAND_MODULES = ("experiments_early", "experiment_ttc", "experiment_sensors", "hw_tools")
 
 
+def _log_level(argv: list[str]) -> list[str]:
+    """Take `--log-level LEVEL` (or `=LEVEL`) out of argv wherever it stands (before `--`),
+    make it this process's and its children's level (services/logs); argv without it."""
+    from .logs import set_level
+
+    rest, k = [], 0
+    while k < len(argv):
+        a = argv[k]
+        if a == "--":
+            rest.extend(argv[k:])
+            break
+        if a == "--log-level" or a.startswith("--log-level="):
+            if "=" in a:
+                value = a.split("=", 1)[1]
+            elif k + 1 < len(argv):
+                value, k = argv[k + 1], k + 1
+            else:
+                raise UsageError("--log-level needs a level: " + ", ".join(LEVELS))
+            if value.upper() not in LEVELS:
+                raise UsageError(f"--log-level {value!r} is not one of {', '.join(LEVELS)}")
+            set_level(value)
+        else:
+            rest.append(a)
+        k += 1
+    return rest
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(list(sys.argv[1:] if argv is None else argv))
+    except SystemExit as exc:  # --help, --version: argparse's exit, as a return code
+        return exc.code if isinstance(exc.code, int) else 0
+
+
+def _main(argv: list[str]) -> int:
+    from .logs import console
+
+    try:
+        argv = _log_level(argv)
+    except UsageError as exc:
+        print(f"swerve: error: {exc}", file=sys.stderr)
+        return 2
+    console()
     for module in SUBCOMMAND_MODULES:
         if (code := importlib.import_module(f"{__package__}.{module}").dispatch(argv)) is not None:
             return code
@@ -316,6 +450,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.cmd is None or (args.cmd == "solve" and args.what is None):
             raise UsageError("missing command; try `swerve --help`")
+        if args.cmd == "experiment" and args.experiment is None:
+            raise UsageError("missing experiment name; try `swerve experiment --help`")
         if args.cmd == "solve":
             summary = _solve(args)
             if args.repeat > 1:
@@ -343,7 +479,7 @@ def main(argv: list[str] | None = None) -> int:
             if not 0 < args.ready_timeout <= 86400:
                 raise UsageError(f"--ready-timeout {args.ready_timeout:g} is out of range "
                                  f"(0, 86400] s")
-            g = load_graph(args.graph)
+            g = load_graph(find_graph(args.graph))
             return launch(g, args.machine, args.out, ready_timeout=args.ready_timeout,
                           node=args.node)[0]
         elif args.cmd == "service":

@@ -48,13 +48,16 @@ def _number(kind, lo=None, hi=None, lo_open=False):
 def _build() -> argparse.ArgumentParser:
     p = _Parser(prog="swerve experiment sensors",
                 description="Ch. 8: sensor reduction by the capture set of E2 (Prop. 7, Alg. 6)")
-    p.add_argument("--agent", choices=("type1", "type2"), required=True)
-    p.add_argument("--crowd", type=_number(int, 0, 100000, lo_open=True), default=500)
-    p.add_argument("--divert-share", type=_number(float, 0.0, 1.0), default=0.1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--agent", choices=("type1", "type2"), required=True,
+                   help="the hallway agent: Type I (Table 8.1) or Type II")
+    p.add_argument("--crowd", type=_number(int, 0, 100000, lo_open=True), default=500,
+                   help="agents entering the hallway")
+    p.add_argument("--divert-share", type=_number(float, 0.0, 1.0), default=0.1,
+                   help="share of the crowd that diverts (plays d = 1 from the start)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the crowd and the noise")
     p.add_argument("--c", type=_number(float, 0.0, 100.0, lo_open=True), default=None,
-                   help="Type I speed c (Table 8.1: 0.8; 1.6 reproduces Sec. 8.5.1's text)")
-    p.add_argument("--out", type=Path, required=True)
+                   help="Type I speed c (default: Table 8.1's 0.8; 1.6 reproduces Sec. 8.5.1's text)")
+    p.add_argument("--out", type=Path, required=True, help="a new or empty folder for the results")
     return p
 
 

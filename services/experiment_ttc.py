@@ -103,25 +103,31 @@ def _sweep(text: str) -> tuple:
 def _build() -> argparse.ArgumentParser:
     p = _Parser(prog="swerve experiment time-to-capture",
                 description="Sec. 6.5.2 / Fig. 6.5: time to capture over the information cases")
-    p.add_argument("--games", type=_int(1, 1_000_000), default=2500)
-    p.add_argument("--seed", type=_int(0, 2**32 - 1), default=0)
-    p.add_argument("--cases", type=_cases, default=("i", "ip", "ii", "iii"))
+    p.add_argument("--games", type=_int(1, 1_000_000), default=2500,
+                   help="games (starts x0) per case")
+    p.add_argument("--seed", type=_int(0, 2**32 - 1), default=0,
+                   help="seed of the starts and the noise (game k: stream (seed, k))")
+    p.add_argument("--cases", type=_cases, default=("i", "ip", "ii", "iii"),
+                   help="comma-separated information cases of Sec. 6.5.2 (ip: the partition "
+                   "law with the true ve) (default: i,ip,ii,iii)")
     p.add_argument("--grid", type=_int(11, 401), default=int(_default("grid")),
-                   help="nodes per axis of the partition grid (51)")
+                   help="nodes per axis of the partition grid")
     p.add_argument("--evader-grid", type=_int(11, 401), default=int(_default("evader_grid")),
-                   help="nodes per axis of V* (the evader, and the pursuer in case i) (101)")
-    p.add_argument("--t-max", type=_positive, default=60.0)
+                   help="nodes per axis of V* (the evader, and the pursuer in case i)")
+    p.add_argument("--t-max", type=_positive, default=60.0,
+                   help="game length bound (s): not captured by then counts as inf")
     p.add_argument("--update-latency", type=_latency, default="model",
                    help="model (a per-v_hat table of this machine's update time, stored in "
                         "params), measured (live compute time: not reproducible) or SECONDS")
     p.add_argument("--latency-sweep", type=_sweep, default=None,
                    help="comma-separated latencies (s): cases i and ii -> latency.json/.png")
     p.add_argument("--vhat-quantum", type=_seconds, default=None,
-                   help="partition cache quantum of v_hat (0.01; 0 = exact v_hat, no cache)")
-    p.add_argument("--workers", type=_int(1, 64), default=max(1, os.cpu_count() or 1))
+                   help="partition cache quantum of v_hat (default: 0.01; 0 = exact v_hat, no cache)")
+    p.add_argument("--workers", type=_int(1, 64), default=max(1, os.cpu_count() or 1),
+                   help="worker processes (default: the number of CPUs)")
     p.add_argument("--cache", type=Path, default=Path(str(_default("cache"))),
-                   help="where V* and the latency model are cached (~/.cache/swerve)")
-    p.add_argument("--out", type=Path, required=True)
+                   help="where V* and the latency model are cached")
+    p.add_argument("--out", type=Path, required=True, help="a new or empty folder for the results")
     return p
 
 

@@ -22,7 +22,8 @@ def _build() -> argparse.ArgumentParser:
     p = _Parser(prog="swerve experiment")
     sub = p.add_subparsers(dest="name", parser_class=_Parser, required=True)
     st = sub.add_parser("static-game", help="Sec. 2.2: the Fig. 2.2/2.3 matrix games by LP")
-    st.add_argument("--out", type=Path, required=True)
+    st.add_argument("--out", type=Path, required=True,
+                    help="a new or empty folder for the results")
     na = sub.add_parser("nash", help="Ch. 3: the acoustic one-step Nash game")
     na.add_argument("--alpha-e", type=_nonneg, nargs="+", default=[0.36, 2.12, 3.52],
                     help="one Fig. 3.2 column each (at most 12)")
@@ -30,19 +31,21 @@ def _build() -> argparse.ArgumentParser:
     na.add_argument("--seed", type=int, default=0, help="draws from the mixed strategies")
     na.add_argument("--sound-of", choices=("index", "speed"), default="index",
                     help="Eq. 3.28 on the speed node index x3 (as printed) or on the speed")
-    na.add_argument("--speed-nodes", type=_int_at_least(2), default=11, help="n_x3 (11)")
-    na.add_argument("--out", type=Path, required=True)
+    na.add_argument("--speed-nodes", type=_int_at_least(2), default=11, help="n_x3, speed nodes per vehicle")
+    na.add_argument("--out", type=Path, required=True,
+                    help="a new or empty folder for the results")
     fz = sub.add_parser("fuzzy", help="Ch. 4: the adaptive fuzzy switched-objective pursuer")
-    fz.add_argument("--games", type=_int_at_least(1), default=10, help="per scenario (10)")
-    fz.add_argument("--seed", type=int, default=0)
-    fz.add_argument("--sigma", type=_positive, default=0.1, help="exploration noise std (0.1)")
+    fz.add_argument("--games", type=_int_at_least(1), default=10, help="games per scenario")
+    fz.add_argument("--seed", type=int, default=0, help="seed of the noise (game g: stream (seed, g))")
+    fz.add_argument("--sigma", type=_positive, default=0.1, help="exploration noise std")
     fz.add_argument("--reinf-rate-scale", type=_positive, default=1.0,
-                    help="Table 4.1's rate sets at +-0.5, +-1 rad/s times this (1)")
-    fz.add_argument("--t-max", type=_positive, default=60.0, help="game length limit (60 s)")
+                    help="Table 4.1's rate sets at +-0.5, +-1 rad/s times this")
+    fz.add_argument("--t-max", type=_positive, default=60.0, help="game length limit (s)")
     fz.add_argument("--evader", choices=("v-star", "turn-centre"), default="v-star",
                     help="v-star: Eq. 6.20 on the project's V*; turn-centre: scripted, "
                          "heads for the pursuer's turn centre")
-    fz.add_argument("--out", type=Path, required=True)
+    fz.add_argument("--out", type=Path, required=True,
+                    help="a new or empty folder for the results")
     return p
 
 

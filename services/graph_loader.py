@@ -15,6 +15,26 @@ DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
 SHIPPED = {"pursuit": DEPLOY / "one-machine.toml", "left-turn": DEPLOY / "left-turn.toml"}
 
 
+def shipped_names() -> list[str]:
+    """The names of the graphs in deploy/ (`swerve launch two-computer`)."""
+    return sorted(p.stem for p in DEPLOY.glob("*.toml"))
+
+
+def find_graph(text: str | Path) -> Path:
+    """A launch graph by path, or by the name of a shipped one (`two-computer` or
+    `two-computer.toml`: deploy/two-computer.toml, found from any folder); GraphError
+    otherwise, naming the shipped ones."""
+    path = Path(text)
+    if path.is_file():
+        return path
+    name = path.name if path.name.endswith(".toml") else f"{path.name}.toml"
+    shipped = DEPLOY / name
+    if str(path.parent) in (".", "deploy") and shipped.is_file():
+        return shipped
+    raise GraphError(f"no such launch graph: {text} (a file, or one of the shipped: "
+                     f"{', '.join(shipped_names())})")
+
+
 def load_graph(path: str | Path, overrides: dict | None = None,
                node_overrides: dict | None = None) -> Graph:
     """The checked graph of a TOML file, or GraphError (one line naming the file and the key);

@@ -34,7 +34,7 @@ def _build() -> argparse.ArgumentParser:
     cs.add_argument("--format", type=int, choices=(1, 2, 3), default=3, help="output format OU")
     cs.add_argument("--pose", type=float, nargs=2, metavar=("X1", "X2"),
                     help="the listener's place in the room (m); default its centre")
-    cs.add_argument("--seed", type=int, default=0)
+    cs.add_argument("--seed", type=int, default=0, help="seed of the noise and the faults")
     cs.add_argument("--lf", action="store_true", help="end lines with LF (default CR LF)")
     cs.add_argument("--garbage-rate", type=_positive, default=0.0, help="junk bursts per s")
     cs.add_argument("--truncate-rate", type=_positive, default=0.0, help="cut lines per s")
@@ -45,7 +45,8 @@ def _build() -> argparse.ArgumentParser:
     cs.add_argument("--unplug-for", type=_positive, default=0.5, help="seconds unplugged")
     ch = sub.add_parser("check-hw", help="pre-flight: open each device and report what it says")
     ch.add_argument("--robot", required=True, help="the robot's serial port (path or URL)")
-    ch.add_argument("--model", required=True, choices=("create", "roomba500", "create2"))
+    ch.add_argument("--model", required=True, choices=("create", "roomba500", "create2"),
+                    help="the robot's OI model")
     ch.add_argument("--listener", help="the Cricket listener's serial port")
     ch.add_argument("--listen-s", type=_positive, default=1.5,
                     help="how long to listen for beacons (s)")

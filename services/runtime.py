@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import threading
 import time
@@ -136,6 +137,9 @@ def read_stats(out: str | Path, name: str) -> dict:
 
 
 def setup_logging(out: str | Path, name: str) -> logging.Logger:
-    logging.basicConfig(filename=str(Path(out) / f"{name}.log"), level=logging.INFO,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    return logging.getLogger(f"swerve.{name}")
+    """The service's <out>/<name>.log (services/logs: created on the first record), and the
+    console when it runs on its own rather than under a launcher."""
+    from .failsafe import ENV_PARENT
+    from .logs import service_file
+
+    return service_file(out, name, supervised=ENV_PARENT in os.environ)

@@ -5,6 +5,7 @@ signals of the launcher itself; free loopback ports; the exit codes every launch
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 import socket
@@ -18,6 +19,9 @@ from typing import Callable
 
 from ..common.errors import SwerveError
 from .failsafe import child_env, proc_state
+
+log = logging.getLogger("swerve.supervisor")
+TAIL_LINES = 3  # of a dead service's output, printed with its restart or failure
 
 # the exit codes of every command (README "Exit codes")
 EXIT_OK, EXIT_USAGE, EXIT_SERVICE_FAILED, EXIT_NOT_READY = 0, 2, 3, 4
@@ -98,7 +102,7 @@ class Supervisor:
             try:
                 p.on_loss(p)
             except Exception as exc:  # a failing stop must not stop the supervision
-                print(f"swerve: warning: {p.name}: {exc}", file=sys.stderr)
+                log.warning("%s: %s", p.name, exc)
 
     def _check_frozen(self, p: Proc, now: float) -> None:
         if proc_state(p.popen.pid) not in ("T", "t"):
@@ -109,6 +113,8 @@ class Supervisor:
             self._lost(p)  # stop the robot now; the kill follows if it stays frozen
         elif now - p.frozen_since >= self.frozen_s:
             p.frozen_kills += 1
+            log.warning("%s frozen (stopped, state T) for %.1f s: killed", p.name,
+                        now - p.frozen_since)
             p.popen.kill()
             p.popen.wait()
 
@@ -119,12 +125,7 @@ class Supervisor:
         parts = []
         for p in self.procs:
             if p.name in self.failed:
-                last = ""
-                try:
-                    lines = p.log.read_text(errors="replace").strip().splitlines()
-                    last = lines[-1][:160] if lines else ""
-                except OSError:
-                    pass
+                last = (tail(p, 1)[1] or [""])[-1][:160]
                 parts.append(f"{p.name} failed {p.restarts + 1} times (last exit {p.last_rc})"
                              + (f": {last}" if last else ""))
         return "; ".join(parts)
@@ -159,7 +160,11 @@ class Supervisor:
             if p.restarts >= self.max_restarts:
                 if p.name not in self.failed:
                     self.failed.append(p.name)
+                    _say(logging.ERROR, f"{p.name} {_how(rc)}; failed for good after "
+                         f"{p.restarts} restarts", p)
                 continue
+            _say(logging.WARNING, f"{p.name} {_how(rc)}; restart {p.restarts + 1} of "
+                 f"{self.max_restarts} in {p.backoff:.1f} s", p)
             p.restarts += 1
             p.popen = None
             p.next_start = now + p.backoff
@@ -188,9 +193,49 @@ class Supervisor:
                 except subprocess.TimeoutExpired:
                     p.popen.kill()
                     p.popen.wait()
+        self.drop_empty_outputs(procs)
 
     def pids(self) -> dict:
         return {p.name: p.popen.pid for p in self.procs if p.popen}
+
+    def drop_empty_outputs(self, procs: list) -> None:
+        """After the stop: a service that printed nothing leaves no empty <name>.out."""
+        for p in procs:
+            try:
+                if p.log.stat().st_size == 0 and (p.popen is None or
+                                                  p.popen.poll() is not None):
+                    p.log.unlink()
+            except OSError:
+                pass
+
+
+def tail(p: Proc, n: int = TAIL_LINES) -> tuple[Path | None, list[str]]:
+    """The last n lines a service printed: of <name>.out (its stdout/stderr, a traceback
+    included) or, when that is empty, of its <name>.log; and which file."""
+    for path in (p.log, p.log.with_suffix(".log")):
+        try:
+            lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+        except OSError:
+            continue
+        if lines:
+            return path, lines[-n:]
+    return None, []
+
+
+def _how(rc: int) -> str:
+    if rc < 0:
+        try:
+            return f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"killed by signal {-rc}"
+    return f"exited with code {rc}"
+
+
+def _say(level: int, text: str, p: Proc) -> None:
+    """A restart or a failure on the console, with its cause: the service's last lines."""
+    path, lines = tail(p)
+    where = f" -- last lines of {path.name}:" if lines else " (it printed nothing)"
+    log.log(level, "%s%s%s", text, where, "".join(f"\n    {ln[:200]}" for ln in lines))
 
 
 def service_proc(name: str, service: str, run_dir: Path, game_id: str, bus_cfg: dict,

@@ -15,12 +15,26 @@ class UsageError(SwerveError):
     """A command line the user got wrong."""
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """`--help` shows each option's default (issue 15 item 6), except where there is none to
+    show: a flag (False), an option absent unless given (None), or a help text that already
+    says where its default comes from ("default: ...")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (action.default is None or action.default is False or action.default == []
+                or "default" in text or action.default is argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """argparse with the one-line rule and no abbreviated flags (`--ve` must not pass as
-    `--ve-hat`)."""
+    """argparse with the one-line rule, no abbreviated flags (`--ve` must not pass as
+    `--ve-hat`) and every option's default in `--help` (HelpFormatter)."""
 
     def __init__(self, *args, **kwargs) -> None:
         kwargs.setdefault("allow_abbrev", False)
+        kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:

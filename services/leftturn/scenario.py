@@ -23,6 +23,7 @@ from ...common.leftturn.params import SEC_7_4
 from ...common.leftturn.road import judge
 from ...sim.cricket import CricketSystem
 from ..hooks import Hooks, Launch, alive_name
+from ..status import StatusLine
 from ..supervisor import EXIT_OK
 from .figures import draw
 from .report import Referee, build_report, save
@@ -126,7 +127,8 @@ class LeftTurnHooks(Hooks):
                   f"speedup {p['speedup']:g}", flush=True)
         L.start_event({"params": p})
         wall0 = time.monotonic()
-        outcome, t_end, min_sep, last_t, last_status = None, None, math.inf, -1.0, 0.0
+        outcome, t_end, min_sep, last_t = None, None, math.inf, -1.0
+        status = StatusLine()
         next_clock = wall0 + 1.0
         while not L.stop.is_set():
             L.poll()
@@ -146,12 +148,9 @@ class LeftTurnHooks(Hooks):
                     if outcome is not None:
                         t_end = t
                         break
-                if not L.headless and time.monotonic() - last_status > 0.5:
-                    last_status = time.monotonic()
-                    sys.stdout.write(f"\rt={t:6.1f} s  evader=({e[0]:5.2f},{e[1]:5.2f})  "
-                                     f"pursuer=({y[0]:5.2f},{y[1]:5.2f})  "
-                                     f"min_sep={min_sep:5.2f} m ")
-                    sys.stdout.flush()
+                if not L.headless:
+                    status.show(f"t={t:6.1f} s  evader=({e[0]:5.2f},{e[1]:5.2f})  "
+                                f"pursuer=({y[0]:5.2f},{y[1]:5.2f})  min_sep={min_sep:5.2f} m")
             if L.ended.is_set():  # ended by someone else: the operator's e-stop
                 outcome = "estop" if L.estopped else "ended"
                 break
@@ -168,8 +167,7 @@ class LeftTurnHooks(Hooks):
             outcome = "interrupted"  # SIGINT/SIGTERM before the maneuver was decided
         L.end_event({"by": "referee", "outcome": outcome,
                      **({"reason": L.reason} if L.reason else {})})
-        if not L.headless:
-            print()
+        status.done()
         return outcome, t_end, min_sep, wall_s
 
     def finish_nodes(self, L: Launch) -> list:

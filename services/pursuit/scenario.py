@@ -10,6 +10,7 @@ import time
 
 from ...common import messages as M
 from ..hooks import Hooks, Launch
+from ..status import StatusLine
 from ..supervisor import EXIT_OK
 from .figures import draw
 from .report import Recorder, save
@@ -18,6 +19,7 @@ from .report import Recorder, save
 class PursuitHooks(Hooks):
     def __init__(self) -> None:
         self.rec = Recorder()
+        self.status = StatusLine()
 
     def watch(self, L: Launch) -> None:
         self.rec.open_log(L.run_dir)
@@ -38,7 +40,7 @@ class PursuitHooks(Hooks):
         L.start_event({"params": L.params})
         limit = L.params["time_limit"]
         t_end = time.monotonic() + limit + 15.0
-        last_status, next_start, last_t = 0.0, time.monotonic() + 1.0, None
+        next_start, last_t = time.monotonic() + 1.0, None
         while not self.rec.ended.is_set() and not L.stop.is_set():
             L.poll()
             now = time.monotonic()
@@ -60,9 +62,8 @@ class PursuitHooks(Hooks):
                 if last is not None:
                     detail["resume"] = {"t": last[0], "x": [last[1], last[2]]}
                 L.start_event(detail)
-            if not L.headless and now - last_status > 0.5:
-                last_status = now
-                _status(self.rec)
+            if not L.headless:
+                _status(self.rec, self.status)
             self.rec.ended.wait(0.1)
         if not self.rec.ended.is_set():
             L.end_event({"by": "launcher", "reason": L.reason or
@@ -71,8 +72,7 @@ class PursuitHooks(Hooks):
 
     def report(self, L: Launch, result) -> int:
         self.rec.close_log()
-        if not L.headless:
-            print()
+        self.status.done()
         save(L.run_dir, self.rec, L.params, L.sup, L.remote)
         try:
             draw(L.run_dir, self.rec, L.params)
@@ -81,16 +81,14 @@ class PursuitHooks(Hooks):
         return EXIT_OK
 
 
-def _status(rec: Recorder) -> None:
+def _status(rec: Recorder, status: StatusLine) -> None:
     with rec.lock:
         if not rec.truth:
             return
         t, x1, x2, u, d = rec.truth[-1]
         ve = rec.estimates[-1][1] if rec.estimates else float("nan")
         upd = rec.last_update_ms
-    line = (f"\rt={t:6.1f}s  x=({x1:6.2f},{x2:6.2f})  ve_hat={ve:5.2f}  u={u:+.2f}  "
-            f"update={'-' if upd is None else f'{upd:.1f} ms'}   ")
-    sys.stdout.write(line)
-    sys.stdout.flush()
+    status.show(f"t={t:6.1f}s  x=({x1:6.2f},{x2:6.2f})  ve_hat={ve:5.2f}  u={u:+.2f}  "
+                f"update={'-' if upd is None else f'{upd:.1f} ms'}")
 
 
