@@ -353,9 +353,8 @@ def finish_report(run_dir: Path, code: int, interrupted: bool, reason: str | Non
                    for m, c in machines["clock_offset_ms"].items()}
         if isinstance(rep.get("latency_ms"), dict):
             rep["latency_corrected_ms"] = correct_latencies(rep["latency_ms"], g, offsets)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(rep, indent=1, default=float))
-    tmp.replace(path)
+    from .report_json import write
+    write(path, rep)  # rounded to what the numbers resolve (services/report_json)
 
 
 def run(g: Graph, out: str | Path | None = None, headless: bool = False,

@@ -4,7 +4,6 @@ the services' stats files; the figures are services/pursuit/figures."""
 
 from __future__ import annotations
 
-import json
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ...common import messages as M
+from ..report_json import write
 from ..runtime import read_stats, summary
 from ..supervisor import Supervisor
 
@@ -122,7 +122,7 @@ def save(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
     """report.json and trajectories.npz: truth rows (t, x1, x2, u, d), estimate rows
     (t, ve_hat)."""
     report = build_report(run_dir, rec, params, sup, remote)
-    (run_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
+    write(run_dir / "report.json", report)
     with rec.lock:
         np.savez(run_dir / "trajectories.npz", truth=np.array(rec.truth).reshape(-1, 5),
                  estimates=np.array(rec.estimates).reshape(-1, 2))
