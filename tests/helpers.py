@@ -44,3 +44,27 @@ def minimax_errors(game, controls, n: int, starts, t_max: float = 60.0) -> tuple
         rows.append(((tr.capture_time if tr.captured else float("inf")) - v, v,
                      tuple(float(c) for c in x0)))
     return rows, left_out
+
+
+def run_cli(args, cwd=None):
+    """`swerve ARGS` as an in-process call of services.cli.main (parsing and one-process
+    work: no interpreter start, ~1 s less per call than a subprocess); the result looks like
+    subprocess.run's (returncode, stdout, stderr). The real entry point in a process of its
+    own is tested by tests/test_bad_input.py (forked) and the e2e tests."""
+    import contextlib
+    import io
+    import os
+    import subprocess
+
+    from swerve.services.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            rc = main([str(a) for a in args])
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())

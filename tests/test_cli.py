@@ -1,15 +1,13 @@
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-SW = [sys.executable, "-m", "swerve.services.cli"]
+from helpers import run_cli  # in-process main(): parsing and one-process work
 
 
 def run(*args):
-    return subprocess.run([*SW, *args], capture_output=True, text=True, timeout=300)
+    return run_cli([*args])
 
 
 @pytest.mark.parametrize("args", [
@@ -23,7 +21,7 @@ def run(*args):
     [],
 ])
 def test_bad_input_is_one_line_exit_2(args, tmp_path):
-    p = subprocess.run([*SW, *args], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    p = run_cli([*args], cwd=tmp_path)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
@@ -49,3 +47,23 @@ def test_solve_plot_and_repeat(tmp_path):
     np.savez(bad, a=np.zeros(2))
     q = run("plot", str(bad), "--out", str(tmp_path / "b.png"))
     assert q.returncode == 2 and "Traceback" not in q.stderr
+
+
+def test_a_service_without_its_router_is_one_line_exit_2(tmp_path):
+    """Issue 15 item 6: `swerve service plant` whose router is gone -- one line naming the
+    endpoint, exit 2; not Zenoh's traceback and exit 1."""
+    from swerve.common.graph import PURSUIT
+    from swerve.services.supervisor import free_port
+
+    params = {s.name: s.default for s in PURSUIT.params}
+    params.update(substeps=4)
+    port = free_port()  # nobody listens there
+    cfg = tmp_path / "plant.json"
+    cfg.write_text(json.dumps({"game": "g", "out": str(tmp_path), "params": params,
+                               "bus": {"mode": "client",
+                                       "connect": [f"tcp/127.0.0.1:{port}"]}}))
+    p = run("service", "plant", "--config", str(cfg))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"tcp/127.0.0.1:{port}" in lines[0], p.stderr
+    assert "Traceback" not in p.stderr and "orchestrator.rs" not in p.stderr

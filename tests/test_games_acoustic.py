@@ -2,8 +2,6 @@
 
 import json
 import math
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -17,7 +15,7 @@ from swerve.common.games.acoustic import (AcousticParams, Vehicle, effective_dis
 from swerve.common.games.matrix import saddle
 from swerve.sim.games.acoustic import regimes, rng_for, run_alphas, sweep_values
 
-SW = [sys.executable, "-m", "swerve.services.cli"]
+from helpers import run_cli  # in-process main(): parsing and one-process work
 
 
 def test_euler_speed_matches_its_closed_form():
@@ -148,8 +146,7 @@ def test_bad_parameters_raise():
     ["--sweep", "0:1"], ["--sweep", "a:b:c"], ["--speed-nodes", "1"], ["--alpha-e"],
 ])
 def test_cli_nash_bad_input(args, tmp_path):
-    p = subprocess.run([*SW, "experiment", "nash", *args, "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=120)
+    p = run_cli(["experiment", "nash", *args, "--out", str(tmp_path / "o")])
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()       # before any work
@@ -157,9 +154,8 @@ def test_cli_nash_bad_input(args, tmp_path):
 
 def test_cli_nash(tmp_path):
     out = tmp_path / "n"
-    p = subprocess.run([*SW, "experiment", "nash", "--alpha-e", "0.36", "2.12", "3.52",
-                        "--sweep", "0:0.2:0.1", "--out", str(out)],
-                       capture_output=True, text=True, timeout=300)
+    p = run_cli(["experiment", "nash", "--alpha-e", "0.36", "2.12", "3.52",
+                        "--sweep", "0:0.2:0.1", "--out", str(out)])
     assert p.returncode == 0, p.stderr
     res = json.loads((out / "nash.json").read_text())
     assert [r["alpha_e"] for r in res["runs"]] == [0.36, 2.12, 3.52]

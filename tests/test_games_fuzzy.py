@@ -2,8 +2,6 @@
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +11,7 @@ from swerve.common.games import fuzzy as F
 from swerve.common.grid import Grid
 from swerve.sim.games import fuzzy as S
 
-SW = [sys.executable, "-m", "swerve.services.cli"]
+from helpers import run_cli  # in-process main(): parsing and one-process work
 
 
 @pytest.fixture(scope="module")
@@ -131,17 +129,15 @@ def test_scripted_evader_and_bad_input(coarse_vf):
 @pytest.mark.parametrize("args", [["--games", "0"], ["--games", "-3"], ["--sigma", "0"],
                                   ["--games", "x"], ["--evader", "smart"]])
 def test_cli_fuzzy_bad_input(args, tmp_path):
-    p = subprocess.run([*SW, "experiment", "fuzzy", *args, "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=120)
+    p = run_cli(["experiment", "fuzzy", *args, "--out", str(tmp_path / "o")])
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
 
 
 def test_cli_fuzzy(tmp_path):
     out = tmp_path / "f"
-    p = subprocess.run([*SW, "experiment", "fuzzy", "--games", "1", "--t-max", "1",
-                        "--evader", "turn-centre", "--out", str(out)],
-                       capture_output=True, text=True, timeout=300)
+    p = run_cli(["experiment", "fuzzy", "--games", "1", "--t-max", "1",
+                        "--evader", "turn-centre", "--out", str(out)])
     assert p.returncode == 0, p.stderr
     res = json.loads((out / "fuzzy.json").read_text())
     for k in ("without_learning", "with_learning"):

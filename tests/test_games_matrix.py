@@ -1,8 +1,6 @@
 """Sec. 2.2: pure security levels (Theorem 1/2) and the mixed saddle point by LP (Theorem 5)."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,7 +10,7 @@ from swerve.common.errors import InvalidParameter
 from swerve.common.games.matrix import BACKENDS, saddle, security_levels
 from swerve.common.games.static_pursuit import example_matrix
 
-SW = [sys.executable, "-m", "swerve.services.cli"]
+from helpers import run_cli  # in-process main(): parsing and one-process work
 
 
 def assert_saddle(B, s, tol=1e-9):
@@ -117,8 +115,7 @@ def test_bad_matrices_raise(B):
 
 def test_cli_static_game(tmp_path):
     out = tmp_path / "sg"
-    p = subprocess.run([*SW, "experiment", "static-game", "--out", str(out)],
-                       capture_output=True, text=True, timeout=120)
+    p = run_cli(["experiment", "static-game", "--out", str(out)])
     assert p.returncode == 0, p.stderr
     res = json.loads((out / "static.json").read_text())
     assert set(res) == {"behind", "ahead"}
@@ -127,6 +124,5 @@ def test_cli_static_game(tmp_path):
     assert res["behind"]["value"] == pytest.approx(4)
     assert res["ahead"]["upper"] == pytest.approx(6.0886, abs=5e-5)
     # a non-empty --out: one line, exit 2
-    p = subprocess.run([*SW, "experiment", "static-game", "--out", str(out)],
-                       capture_output=True, text=True, timeout=120)
+    p = run_cli(["experiment", "static-game", "--out", str(out)])
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1

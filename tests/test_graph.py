@@ -2,12 +2,11 @@
 one line naming the file and the key, exit 2, before any process starts; the bus refuses a
 topic its node did not declare."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from helpers import run_cli
 from swerve.common.graph import LEFT_TURN, PURSUIT, GraphError
 from swerve.services.graph_loader import SHIPPED, load_graph
 
@@ -99,9 +98,7 @@ def test_run_overrides_are_checked():
 def test_bad_graph_on_the_command_line_is_one_line_exit_2(tmp_path, old, new, key, cmd):
     bad = graph_with(tmp_path, old, new)
     args = [cmd[0], str(bad), *cmd[1:]] if cmd[0] == "launch" else [*cmd, "--graph", str(bad)]
-    p = subprocess.run([sys.executable, "-m", "swerve.services.cli", *args,
-                        "--out", str(tmp_path / "out")], capture_output=True, text=True,
-                       timeout=60)
+    p = run_cli([*args, "--out", str(tmp_path / "out")])  # in-process: parsing only
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0] and key in lines[0], p.stderr

@@ -173,11 +173,10 @@ def test_region_b_collides_with_the_printed_cost_and_not_with_the_guard(x1, x2):
 
 def test_region_experiment_cli(tmp_path):
     import json
-    import subprocess
-    import sys
-    p = subprocess.run([sys.executable, "-m", "swerve.services.cli", "experiment",
-                        "left-turn-region", "--samples", "4", "--seed", "2", "--out",
-                        str(tmp_path)], capture_output=True, text=True, timeout=300)
+
+    from helpers import run_cli  # in-process main(): one process's work
+    p = run_cli(["experiment", "left-turn-region", "--samples", "4", "--seed", "2", "--out",
+                 str(tmp_path)])
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads((tmp_path / "region.json").read_text())
     assert res["samples"] == 4 and 0 <= res["success_fraction"] <= 1
@@ -188,9 +187,7 @@ def test_region_experiment_cli(tmp_path):
     # Fig. 7.7: V_-hc finite on the road except around T_P (Sec. 7.4.1)
     assert (tmp_path / "value.png").stat().st_size > 10_000
     assert 0.9 < res["v_minus_hc_finite_on_road"] < 1.0
-    bad = subprocess.run([sys.executable, "-m", "swerve.services.cli", "experiment",
-                          "left-turn-region", "--samples", "0", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=60)
+    bad = run_cli(["experiment", "left-turn-region", "--samples", "0", "--out", str(tmp_path)])
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 
 

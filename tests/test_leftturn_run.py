@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import wait_until
+from helpers import run_cli, wait_until
 
 
 def _swerve(*args, timeout=300):
@@ -100,10 +100,10 @@ def test_left_turn_survives_a_killed_agent(tmp_path):
                                       (["--turn-x1", "9"], "--turn-x1"),
                                       (["--case", "i"], "--case only for --scenario pursuit")])
 def test_left_turn_bad_input(tmp_path, args, msg):
-    p = _swerve("run", "--scenario", "left-turn", "--out", str(tmp_path), *args, timeout=60)
+    p = run_cli(["run", "--scenario", "left-turn", "--out", str(tmp_path), *args])
     assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr
 
 
 def test_pursuit_rejects_left_turn_options(tmp_path):
-    p = _swerve("run", "--speedup", "4", "--out", str(tmp_path), timeout=60)
+    p = run_cli(["run", "--speedup", "4", "--out", str(tmp_path)])
     assert p.returncode == 2 and "--speedup only for --scenario left-turn" in p.stderr

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import run_cli
 from swerve.common.grid import Controls, Grid
 from swerve.common.pursuit.game import Game
 from swerve.sim import pursuit_ttc as T
@@ -195,7 +196,7 @@ def test_case_i_agrees_with_v_star_at_a_few_starts(vf):
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args):
     out = tmp_path / "o"
-    r = _swerve("experiment", "time-to-capture", *args, "--out", str(out))
+    r = run_cli(["experiment", "time-to-capture", *args, "--out", str(out)])  # parsing only
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "error" in r.stderr, r.stderr
     assert not out.exists()
 
@@ -209,7 +210,7 @@ def test_the_cli_knows_the_simulations_cases():
 def test_a_non_empty_or_unwritable_out_is_refused(tmp_path):
     (tmp_path / "old.txt").write_text("x")
     for out in (tmp_path, Path("/proc/ttc")):
-        r = _swerve("experiment", "time-to-capture", "--games", "5", "--out", str(out))
+        r = run_cli(["experiment", "time-to-capture", "--games", "5", "--out", str(out)])
         assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.txt"]
 
