@@ -5,12 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
+import numpy as np
 
 
 def _circles(ax, params: dict) -> None:
@@ -26,6 +21,11 @@ def _circles(ax, params: dict) -> None:
 
 def plot_npz(path: str | Path, out: str | Path, trajectory: np.ndarray | None = None) -> Path:
     """Draw a V or labels .npz as written by `swerve solve` (axes in the game's units)."""
+    import matplotlib  # here, not at import: the CLI imports this module's users at start
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
     data = np.load(path, allow_pickle=False)
     x1, x2 = data["x1"], data["x2"]
     params = json.loads(str(data["params"]))
