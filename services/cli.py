@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import statistics
@@ -277,19 +278,26 @@ def _solve(args) -> dict:
     controls = Controls(args.n_u, args.n_d)
     times: list[float] = []
     compile_s = 0.0
-    for k in range(args.repeat + (1 if args.repeat > 1 else 0)):
-        t0 = time.perf_counter()
-        if args.what == "hji":
-            result = solve_hji(game, grid, controls, method=args.method)
+    runs = args.repeat + (1 if args.repeat > 1 else 0)
+    from .progress import progress
+    # --repeat: a bar over the solves (one solve is one numba call holding the GIL: its
+    # time is printed when it is done)
+    with contextlib.nullcontext() if runs == 1 else \
+            progress(runs, f"solve {args.what} (grid {grid.n})", "solves") as bar:
+        for k in range(runs):
+            t0 = time.perf_counter()
+            if args.what == "hji":
+                result = solve_hji(game, grid, controls, method=args.method)
+            else:
+                result = update_partition(game, ve, grid, controls)
             touched = result.nodes_touched
-        else:
-            result = update_partition(game, ve, grid, controls)
-            touched = result.nodes_touched
-        dt = time.perf_counter() - t0
-        if k == 0:
-            compile_s = dt  # first call: JIT compile (or cache load) + one solve
-        if k > 0 or args.repeat == 1:
-            times.append(dt)
+            dt = time.perf_counter() - t0
+            if bar is not None:
+                bar.update(1)
+            if k == 0:
+                compile_s = dt  # first call: JIT compile (or cache load) + one solve
+            if k > 0 or args.repeat == 1:
+                times.append(dt)
     params = {**game.as_dict(), **grid.as_dict(), **controls.as_dict()}
     if args.what == "hji":
         params["method"] = args.method
@@ -467,8 +475,11 @@ def _main(argv: list[str]) -> int:
             if args.no_guard and args.clearance is not None:
                 raise UsageError("--clearance and --no-guard exclude each other")
             fresh_out(args.out)
-            res = run_experiment(args.samples, args.seed, args.out, turn=args.turn,
-                                 guard=not args.no_guard, clearance=args.clearance)
+            from .progress import progress
+            with progress(args.samples, "left-turn-region", "starts") as bar:
+                res = run_experiment(args.samples, args.seed, args.out, progress=bar.callback,
+                                     turn=args.turn, guard=not args.no_guard,
+                                     clearance=args.clearance)
             lo, hi = res["ci95"]
             print(f"success_fraction={res['success_fraction']:.3f} (95% CI {lo:.3f}-{hi:.3f}, "
                   f"n={res['samples']}) -> {args.out / 'region.json'}")

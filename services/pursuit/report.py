@@ -25,11 +25,16 @@ class Recorder:
     truth: list = field(default_factory=list)
     estimates: list = field(default_factory=list)
     partitions: list = field(default_factory=list)
+    partition_t: list = field(default_factory=list)  # game time each snapshot arrived at
+    # the partition (0 target, 1 sigma_1, 2 sigma_2; -1 before the first one) the newest
+    # partition gives each truth row's state: Fig. 6.4's phases (services/pursuit/figures)
+    sigma: list = field(default_factory=list)
     events: list = field(default_factory=list)
     last_update_ms: float | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
     ended: threading.Event = field(default_factory=threading.Event)
     log: object = None  # truth.csv, written as the rows come (a killed launcher leaves it)
+    current: tuple | None = None  # the newest partition: (labels, bound)
 
     def open_log(self, run_dir: Path) -> None:
         self.log = open(run_dir / "truth.csv", "w", buffering=1)  # line-buffered
@@ -38,6 +43,7 @@ class Recorder:
     def on_truth(self, m: M.PlantTruth) -> None:
         with self.lock:
             self.truth.append((m.t, m.x1, m.x2, m.u, m.d))
+            self.sigma.append(_label_at(self.current, m.x1, m.x2))
             if self.log is not None:
                 self.log.write(f"{m.t:.6g},{m.x1:.9g},{m.x2:.9g},{m.u:.6g},{m.d:.9g}\n")
 
@@ -52,18 +58,33 @@ class Recorder:
             self.estimates.append((m.t, m.ve_hat))
 
     def on_partition(self, m: M.PartitionMsg) -> None:
+        labels = M.unpack_labels(m.labels, m.n)
         with self.lock:
             self.last_update_ms = m.compute_ms
+            self.current = (labels, m.bound)
             # snapshots for Fig. 6.3: the first few and then one per 0.25 of ve_hat change
             if (len(self.partitions) < 3 or
                     abs(m.ve_hat - self.partitions[-1][0]) > 0.25) and len(self.partitions) < 8:
-                self.partitions.append((m.ve_hat, M.unpack_labels(m.labels, m.n), m.bound))
+                self.partitions.append((m.ve_hat, labels, m.bound))
+                self.partition_t.append(self.truth[-1][0] if self.truth else 0.0)
 
     def on_event(self, m: M.GameEvent) -> None:
         with self.lock:
             self.events.append((m.kind, m.detail))
         if m.kind == "end":
             self.ended.set()
+
+
+def _label_at(current: tuple | None, x1: float, x2: float) -> int:
+    """The label of the grid node nearest (x1, x2) in `current`, -1 without a partition or
+    outside its box."""
+    if current is None:
+        return -1
+    labels, bound = current
+    n = labels.shape[0]
+    i = round((x1 + bound) / (2 * bound) * (n - 1))
+    j = round((x2 + bound) / (2 * bound) * (n - 1))
+    return int(labels[i, j]) if 0 <= i < n and 0 <= j < n else -1
 
 
 def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
@@ -125,4 +146,5 @@ def save(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
     write(run_dir / "report.json", report)
     with rec.lock:
         np.savez(run_dir / "trajectories.npz", truth=np.array(rec.truth).reshape(-1, 5),
-                 estimates=np.array(rec.estimates).reshape(-1, 2))
+                 estimates=np.array(rec.estimates).reshape(-1, 2),
+                 sigma=np.array(rec.sigma, dtype=np.int8))

@@ -40,7 +40,7 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def run(samples: int, seed: int, out: Path, progress: bool = True, turn: str = "start",
+def run(samples: int, seed: int, out: Path, progress=True, turn: str = "start",
         guard: bool = True, clearance: float | None = None) -> dict:
     rng = np.random.default_rng(seed)
     if not guard:
@@ -59,13 +59,15 @@ def run(samples: int, seed: int, out: Path, progress: bool = True, turn: str = "
         r = simulate(np.array([x1, x2, np.pi / 2]), sc, cfg)
         rows.append({"x1": x1, "x2": x2, "turn_x1": sc.turn_x1, "outcome": r.outcome,
                      "min_separation_m": r.min_separation_m})
-        if progress:
+        if callable(progress):  # on_progress(done, total): services/progress shows it
+            progress(k + 1, samples)
+        elif progress:
             done = (k + 1) / samples
             eta = (time.monotonic() - t0) / (k + 1) * (samples - k - 1)
             bar = "#" * int(30 * done)
             sys.stderr.write(f"\r[{bar:<30}] {k + 1}/{samples}  eta {eta:5.0f} s")
             sys.stderr.flush()
-    if progress:
+    if progress is True:
         sys.stderr.write("\n")
     ok = sum(r["outcome"] == "success" for r in rows)
     lo, hi = wilson(ok, samples)
