@@ -27,6 +27,7 @@ from .leftturn.params import SEC_7_4
 
 SCENARIOS = ("pursuit", "left-turn")
 ROBOTS = ("evader", "pursuer")  # the left turn's two robots
+IROBOT_MODELS = ("create", "roomba500", "create2")  # = hw/oi_packets.Model (tested)
 # the topics a launcher itself publishes (start/end of the game), available to every node
 LAUNCHER_OUTPUTS = ("event",)
 
@@ -191,8 +192,23 @@ LEFT_TURN = ScenarioSchema(
         "world-{robot}": NodeKind(
             "world", ("event",), ("world", "robot/{robot}/ranges", "event"),
             (P("truth_period", "float", 0.05, 0.001, 1, doc="true-pose period (s)"),)),
+        # the OI driver (services/irobot; hw/oi_robot): its port and robot name come from the
+        # scenario (the simulator's pty in the left turn); the rest is its own
         "irobot-{robot}": NodeKind(
-            "irobot", ("robot/{robot}/drive",), ("robot/{robot}/robot", "robot/{robot}/event")),
+            "irobot", ("robot/{robot}/drive",), ("robot/{robot}/robot", "robot/{robot}/event"),
+            (P("model", "str", "create2", choices=IROBOT_MODELS, doc="the robot's OI model"),
+             P("mode", "str", "safe", choices=("passive", "safe", "full"),
+               doc="OI mode to drive in"),
+             # absent: the left turn's 3 command periods, at least 0.5 s (services/leftturn/
+             # scenario); `swerve service irobot` alone: hw/oi_robot.Robot's 0.4 s
+             P("watchdog_s", "float", None, 0, 60, open_lo=True,
+               doc="stop the robot after this long without a drive command (s)"),
+             P("reconnect_s", "float", 10.0, 0, 3600,
+               doc="keep reopening a lost port this long, then give up (s)"),
+             P("guard_s", "float", 1.0, 0, 60,
+               doc="dead-man guard process: stop the robot when the driver is dead or frozen "
+                   "this long (s); 0: no guard"),
+             P("state_period", "float", 0.05, 0.001, 60, doc="RobotState period (s)"))),
         # optional: a robot's Cricket listener driver (hw/cricket_serial) on its serial port
         "cricket-{robot}": NodeKind(
             "cricket", ("event",), ("robot/{robot}/ranges", "robot/{robot}/event"),

@@ -32,14 +32,14 @@ EXIT_LINK_LOST = 3  # non-zero: the supervisor restarts the driver
 
 def run(cfg: dict, stop: threading.Event) -> int:
     p = cfg["params"]
-    name = str(p.get("robot", "robot0"))
-    robot = Robot(p["port"], p["model"], watchdog_s=float(p.get("watchdog_s", 0.4)),
-                  reconnect_s=float(p.get("reconnect_s", 10.0)),
-                  guard_s=float(p.get("guard_s", 1.0)) or None)
+    name = str(p["robot"])  # every parameter checked and defaulted by service_config
+    watchdog = {} if p["watchdog_s"] is None else {"watchdog_s": float(p["watchdog_s"])}
+    robot = Robot(p["port"], p["model"], reconnect_s=float(p["reconnect_s"]),
+                  guard_s=float(p["guard_s"]) or None, **watchdog)
     robot.start()  # first: stop + Safe, before the (slow) bus comes up
     from .bus import Bus  # after the stop: Zenoh's import and session take 0.3 s and more
     from .runtime import Pacer, summary, write_stats
-    robot.set_mode(str(p.get("mode", "safe")))
+    robot.set_mode(str(p["mode"]))
     robot.stream()
     bus = Bus("irobot", f"{cfg['game']}/robot/{name}", cfg["bus"])
     rejected = {"drive": 0}
@@ -60,7 +60,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         log.warning("fault %s %s", kind, detail)
         bus.publish("event", lambda h: M.GameEvent(h, "fault", {"robot": name, "fault": kind,
                                                                   **detail}))
-    pacer = Pacer(float(p.get("state_period", 0.05)))
+    pacer = Pacer(float(p["state_period"]))
     monitor = SafetyMonitor()
     try:
         while pacer.wait(stop):

@@ -35,8 +35,9 @@ def _kind_specs(service: str) -> tuple[tuple, bool]:
     return (), False
 
 
-IROBOT = {"port": str, "model": ("create", "roomba500", "create2"), "robot": str,
-          "mode": ("passive", "safe", "full")}
+# the driver's port and robot name come from the scenario (or `swerve service irobot
+# --port --robot`), not the graph; its other parameters are the graph's (common/graph)
+IROBOT = ("port", "robot")
 
 
 def check_config(service: str, cfg: object, path: str | Path) -> dict:
@@ -75,19 +76,23 @@ def check_config(service: str, cfg: object, path: str | Path) -> dict:
     if not isinstance(params, dict):
         raise ConfigError(f"config {where}: params = {params!r} is not an object")
     if service == "irobot":
-        for key, want in IROBOT.items():
-            if key in params or key in ("port", "model"):
+        for key in IROBOT:
+            if key in params or key == "port":
                 v = params.get(key)
-                ok = isinstance(v, str) and (want is str or v in want)
-                if not ok:
-                    raise ConfigError(f"config {where}: params.{key} = {v!r} is not "
-                                      + ("a string" if want is str else
-                                         "one of " + ", ".join(want)))
-        for key in ("watchdog_s", "state_period"):
-            v = params.get(key, 1.0)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 60:
-                raise ConfigError(f"config {where}: params.{key} = {v!r} is out of range "
-                                  f"(0, 60]")
+                if not isinstance(v, str) or not v:
+                    raise ConfigError(f"config {where}: params.{key} = {v!r} is not a "
+                                      f"non-empty string")
+        if "model" not in params:
+            raise ConfigError(f"config {where} lacks params.model")
+        specs = next(k for k in LEFT_TURN.kinds.values() if k.service == "irobot").params
+        names = {s.name for s in specs}
+        try:
+            checked = check_params(specs, {k: v for k, v in params.items() if k in names},
+                                   "params.", f"config {where}")
+        except GraphError as exc:
+            raise ConfigError(str(exc)) from None
+        params.update(checked)  # the schema's defaults, for what the config leaves out
+        params.setdefault("robot", "robot0")
         return cfg
     specs, closed = _kind_specs(service)
     given = params if closed else {k: v for k, v in params.items()

@@ -57,6 +57,18 @@ def test_game_keeps_pace_and_ends_in_capture(tmp_path):
         assert rep["messages"][topic]["rejected"] == 0
     assert (tmp_path / "run" / "trajectory.png").stat().st_size > 10_000
     assert (tmp_path / "run" / "partitions.png").stat().st_size > 10_000
+    # issue 15 item 6: a clean run leaves no empty file, no traceback in any log (the
+    # pursuer's `session closed` at shutdown), nothing on the console, a rounded report
+    run = tmp_path / "run"
+    assert [f.name for f in run.iterdir() if f.stat().st_size == 0] == []
+    for log in [*run.glob("*.log"), *run.glob("*.out")]:
+        text = log.read_text()
+        assert "Traceback" not in text and " ERROR " not in text, (log.name, text[-1000:])
+    assert err.strip() == "", err[-2000:]
+    text = (run / "report.json").read_text()
+    assert rep["capture_time_s"] == round(rep["capture_time_s"], 3)
+    assert all(v is None or v == round(v, 3) for v in rep["update_ms"].values())
+    assert "00000000" not in text and "99999999" not in text
 
 
 @pytest.mark.e2e
@@ -88,6 +100,8 @@ def test_killed_update_and_foreign_messages_do_not_stop_the_game(tmp_path):
         if p.poll() is None:
             p.kill()
     assert p.returncode == 0, err[-2000:]
+    # the restart on the console with its cause (issue 15 item 6)
+    assert "swerve: warning: control-update killed by SIGKILL; restart 1 of 5" in err, err
     rep = json.loads((run / "report.json").read_text())
     assert rep["restarts"]["control-update"] >= 1
     assert rep["captured"] is True
@@ -97,3 +111,25 @@ def test_killed_update_and_foreign_messages_do_not_stop_the_game(tmp_path):
     # the restarted control-update published again
     cu = json.loads((run / "control-update.json").read_text())
     assert cu["update_ms"]["n"] > 0
+
+
+@pytest.mark.e2e
+def test_ctrl_c_is_exit_130_and_the_report_says_interrupted(tmp_path):
+    """SIGINT (Ctrl-C) mid-game: the launcher stops its services cleanly, exit 130, the
+    report says `interrupted: true`; no traceback anywhere."""
+    run = tmp_path / "run"
+    p = swerve_run(run)
+    try:
+        assert wait_until(lambda: (run / "truth.csv").exists() and
+                          (run / "truth.csv").stat().st_size > 200, 300, 0.2)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err[-2000:]
+    rep = json.loads((run / "report.json").read_text())
+    assert rep["interrupted"] is True and rep["exit_code"] == 130
+    assert "Traceback" not in err
+    for log in run.glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.name

@@ -146,3 +146,38 @@ def test_run_plays_a_graph_on_this_machine():
     assert h.game != g.game and h.game.startswith(g.game)
     assert on_this_machine(g, 40001, "other").game == "other"
     assert [n.name for n in h.nodes] == [n.name for n in g.nodes] and h.params == g.params
+
+
+def test_the_drivers_parameters_are_in_the_schema(tmp_path):
+    """Issue 9 leftover: the irobot node's parameters have their type, range and default in
+    common/graph (one place); a graph may set them; a typo or a bad value is refused."""
+    from swerve.common.graph import IROBOT_MODELS
+    from swerve.hw.oi_packets import Model
+    from swerve.services.service_config import ConfigError, check_config
+
+    assert set(IROBOT_MODELS) == {m.value for m in Model}
+    lt = (DEPLOY / "left-turn.toml").read_text()
+    assert '[[nodes]]\nname = "irobot-evader"' in lt
+    g = graph_with(tmp_path, '[[nodes]]\nname = "irobot-evader"\nmachine = "local"\n',
+                   '[[nodes]]\nname = "irobot-evader"\nmachine = "local"\n'
+                   'reconnect_s = 2.5\nguard_s = 0.0\n', base=lt)
+    node = load_graph(g).node("irobot-evader")
+    assert node.params["reconnect_s"] == 2.5 and node.params["guard_s"] == 0.0
+    assert node.params["state_period"] == 0.05 and node.params["watchdog_s"] is None
+    for bad, key in (("guard_s = 99.0", "guard_s"), ("gaurd_s = 1.0", "guard_s"),
+                     ('mode = "turbo"', "mode")):
+        g = graph_with(tmp_path, '[[nodes]]\nname = "irobot-evader"\nmachine = "local"\n',
+                       f'[[nodes]]\nname = "irobot-evader"\nmachine = "local"\n{bad}\n',
+                       base=lt)
+        with pytest.raises(GraphError, match=key):
+            load_graph(g)
+    # a config of `swerve service irobot` gets the schema's defaults, and its checks
+    cfg = {"game": "g", "bus": {"mode": "peer"}, "out": str(tmp_path),
+           "params": {"port": "/dev/null", "model": "create2"}}
+    p = check_config("irobot", cfg, "c.json")["params"]
+    assert p["reconnect_s"] == 10.0 and p["guard_s"] == 1.0 and p["mode"] == "safe"
+    assert p["robot"] == "robot0"
+    for key, value in (("state_period", 0.0), ("model", "roomba9000"), ("reconnect_s", -1)):
+        bad = {**cfg, "params": {"port": "/dev/null", "model": "create2", key: value}}
+        with pytest.raises(ConfigError, match=key):
+            check_config("irobot", bad, "c.json")

@@ -70,9 +70,10 @@ class LeftTurnHooks(Hooks):
                     "seed": p["seed"] * 10 + ROBOTS.index(r), "meas_period": p["meas_period"],
                     "speedup": p["speedup"], "model": "create2", **node.params}
         if node.service == "irobot":
-            return {"robot": r, "port": self.link(L, r), "model": "create2", "mode": "safe",
+            return {"robot": r, "port": self.link(L, r),
                     # commands come every dT / speedup; the watchdog must outlast a late one
-                    "watchdog_s": max(0.5, 3 * p["dT"] / p["speedup"]), **node.params}
+                    "watchdog_s": max(0.5, 3 * p["dT"] / p["speedup"]),
+                    **{k: v for k, v in node.params.items() if v is not None}}
         return {**p, **node.params}
 
     @staticmethod
