@@ -47,7 +47,8 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
     for r in ("evader", "pursuer"):
         world = json.loads((out / f"world-{r}.json").read_text())
         assert world["final_mode"] == 1 and world["final_wheels_mm_s"] == [0, 0]
-        assert "Traceback" not in (out / f"irobot-{r}.log").read_text()
+        log = out / f"irobot-{r}.log"  # written only when there is something to log
+        assert not log.exists() or "Traceback" not in log.read_text()
 
 
 def _run_and_kill(tmp_path, victim, after_s=4.0, speedup=8):
