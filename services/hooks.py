@@ -89,7 +89,8 @@ class Launch:
             [f"launch-{m}" for m in self.others()]
         end = time.monotonic() + timeout
         while True:
-            missing = [n for n in need if n not in self.remote]
+            have = set(self.remote) | {k.split(":", 1)[0] for k in self.remote}  # --node shares
+            missing = [n for n in need if n not in have]
             if not missing or time.monotonic() > end:
                 return missing
             time.sleep(0.1)

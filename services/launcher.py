@@ -190,6 +190,7 @@ def _listening(endpoint: str) -> bool:
 
 
 SAY_EVERY_S = 5.0  # how often a waiting machine says whom it waits for
+PEERS_LINGER_S = 3.0  # a refusing machine stays visible this long (its peer's surveys)
 
 
 def wait_for_game(L: Launch, hooks: Hooks, referee: bool, ready_timeout: float) -> int | None:
@@ -210,6 +211,7 @@ def wait_for_game(L: Launch, hooks: Hooks, referee: bool, ready_timeout: float) 
             return EXIT_INTERRUPTED
         if L.peers is not None and (line := L.peers.survey()):
             print(f"swerve: error: {line}", file=sys.stderr)
+            L.stop.wait(PEERS_LINGER_S)  # still answering, so the peer refuses too
             return EXIT_MISMATCH
         if referee:
             missing = hooks.ready(L)
@@ -263,7 +265,8 @@ def send_share(L: Launch) -> None:
     share = {"machine": L.machine, "restarts": {p.name: p.restarts for p in L.sup.procs},
              "failed": list(L.sup.failed), "reason": L.reason or L.sup.reason(),
              **(L.peers.summary() if L.peers is not None else {})}
-    L.bus.publish_stats(f"launch-{L.machine}", share)
+    # one share per launch: a machine run as `--node` launches sends one per node
+    L.bus.publish_stats(f"launch-{L.machine}" + (f":{L.only}" if L.only else ""), share)
 
 
 def machines_part(L: Launch, missing: list[str]) -> dict:
@@ -272,7 +275,17 @@ def machines_part(L: Launch, missing: list[str]) -> dict:
     messages lost on both sides), the latencies corrected for the clock offsets, the
     restarts of remote nodes, and whose final stats never came."""
     me = L.peers.summary()
-    shares = {m: L.remote.get(f"launch-{m}", {}) for m in L.others()}
+    shares: dict[str, dict] = {m: {} for m in L.others()}
+    for name, sh in L.remote.items():  # "launch-<m>" or, per --node launch, "launch-<m>:<node>"
+        if name.startswith("launch-") and sh.get("machine") in shares:
+            mine = shares[sh["machine"]]
+            for k, v in sh.items():
+                if isinstance(v, dict) and isinstance(mine.get(k), dict):
+                    mine[k] = {**mine[k], **v}
+                elif isinstance(v, list) and isinstance(mine.get(k), list):
+                    mine[k] = mine[k] + v
+                else:
+                    mine.setdefault(k, v)
     offsets = {m: (c["offset_ms"] / 1e3 if c["offset_ms"] is not None else None)
                for m, c in me["clock"].items()}
     part = {

@@ -1,10 +1,13 @@
 import json
+import re
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from helpers import wait_until
 
 from swerve.common.graph import GraphError
 from swerve.services.graph_loader import load_graph
@@ -154,3 +157,73 @@ def test_a_lone_machine_says_whom_it_waits_for_and_gives_up(tmp_path):
         and "sim-host (launcher" in err[0]
     assert took < 30
     assert not (tmp_path / "u" / "report.json").exists()
+
+
+@pytest.mark.e2e
+def test_machines_refuse_a_peer_with_another_graph(tmp_path):
+    """The same machines and ports, but update-host's file differs in one parameter: each
+    side names both graph hashes in one line and exits 5 before the game starts."""
+    sim = write_graph(tmp_path, "two-computer.toml", (7447, 7448), name="sim.toml")
+    upd = tmp_path / "upd.toml"
+    upd.write_text(sim.read_text().replace("update_pause = 0.0", "update_pause = 0.1"))
+    results = two_launchers(tmp_path, "two-computer.toml", (), ("sim-host", "update-host"),
+                            extra=("--ready-timeout", "60"), graphs=[sim, upd])
+    for (rc, out, err), me, peer in zip(results, ("sim-host", "update-host"),
+                                        ("update-host", "sim-host")):
+        assert rc == 5, (me, rc, err[-2000:])
+        lines = [ln for ln in err.splitlines() if ln.startswith("swerve: error:")]
+        assert len(lines) == 1 and f"{peer} runs game 'hc' graph " in lines[0] \
+            and f"but {me} runs game 'hc' graph " in lines[0] and "refusing to play" in lines[0]
+        hashes = re.findall(r"graph ([0-9a-f]{12})", lines[0])
+        assert len(set(hashes)) == 2, lines[0]
+    assert not (tmp_path / "sim-host" / "report.json").exists()
+
+
+@pytest.mark.e2e
+def test_a_machine_run_as_one_launch_per_node(tmp_path):
+    """update-host runs control-update and the evader, each by its own `--node` launch (one
+    systemd unit per node): the first opens the machine's router, the second joins it; the
+    game captures and sim-host's report has both nodes' counts."""
+    graph = write_graph(tmp_path, "two-computer.toml", (7447, 7448), edits=[
+        ('name = "evader"\nmachine = "sim-host"', 'name = "evader"\nmachine = "update-host"'),
+        ("time_limit = 60.0", "time_limit = 90.0")])
+    assert 'name = "evader"\nmachine = "update-host"' in graph.read_text()
+    port = re.search(r'update-host\]\nlisten = \["tcp/127.0.0.1:(\d+)"', graph.read_text())[1]
+    cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--machine"]
+    procs = {}
+    try:
+        procs["cu"] = subprocess.Popen(cmd + ["update-host", "--node", "control-update", "--out",
+                                              str(tmp_path / "cu")], stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True)
+        assert wait_until(lambda: _listening(int(port)), 30, 0.2), "no router on update-host"
+        procs["ev"] = subprocess.Popen(cmd + ["update-host", "--node", "evader", "--out",
+                                              str(tmp_path / "ev")], stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True)
+        procs["sim"] = subprocess.Popen(cmd + ["sim-host", "--out", str(tmp_path / "sim")],
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
+        res = {k: p.communicate(timeout=300) for k, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+    for k, p in procs.items():
+        assert p.returncode == 0, (k, res[k][1][-2000:])
+    rep = json.loads((tmp_path / "sim" / "report.json").read_text())
+    assert rep["captured"] is True and rep["missing_stats"] == []
+    assert rep["update_ms"]["n"] > 5 and "truth@evader" in rep["latency_ms"]
+    assert set(rep["restarts"]) == {"plant", "pursuer", "evader", "control-update"}
+    assert (tmp_path / "ev" / "evader.json").exists() and not (tmp_path / "ev" /
+                                                                "control-update.json").exists()
+    assert "update-host: evader: sent " in res["ev"][0]
+    assert "update-host: control-update: sent " in res["cu"][0]
+
+
+def _listening(port: int) -> bool:
+    import socket
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+            return True
+    except OSError:
+        return False
