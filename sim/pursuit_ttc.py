@@ -44,11 +44,11 @@ from ..common.integrate import rk4_hold
 from ..common.pursuit.estimator import SpeedEstimator
 from ..common.pursuit.feedback import evader_heading, pursuer_optimal_u, switched_u
 from ..common.pursuit.game import Game
-from ..common.pursuit.partition import (Partition, PartitionUpdater, initial_partition,
-                                        update_partition)
+from ..common.pursuit.partition import (VE_HAT_QUANTUM, Partition, PartitionUpdater,
+                                        initial_partition, update_partition, ve_hat_for_update)
 
 CASES = ("i", "ip", "ii", "iii")
-VHAT_QUANTUM = 0.01  # the declared quantum of the partition cache (0: no cache, exact v_hat)
+VHAT_QUANTUM = VE_HAT_QUANTUM  # the declared quantum of the memo, the services' (0: exact v_hat)
 
 
 @dataclass(frozen=True)
@@ -97,48 +97,49 @@ _MEMOS: dict[tuple, dict[int, Partition]] = {}
 
 
 class PartitionSource:
-    """The control update's partitions, optionally memoised under the v_hat quantum: v_hat is
-    clamped as the service clamps it (0 <= v_hat <= 0.99 vp), rounded to the quantum, and the
-    partition for the rounded value is computed once per process by update_partition (cold:
-    the same answer whichever game asked first, so the worker count cannot matter).
-    quantum = 0: the service's own path -- a PartitionUpdater per game (`new_game`; warm-started
-    from the game's earlier estimates, equal to update_partition by its tests) on the exact
-    v_hat of every update."""
+    """The control update's partitions for the estimates of a game. v_hat is mapped to the
+    speed the update assumes as the control-update service maps it (`key`:
+    partition.ve_hat_for_update, clamped into [0, 0.99 vp] and rounded to the quantum), then
+    - memo (the batch's default, quantum > 0): the partition of each rounded value computed once
+      per process by update_partition (cold: the same answer whichever game asked first, so the
+      worker count cannot matter);
+    - memo=False: the service's own path -- a PartitionUpdater per game (`new_game`; warm-started
+      from the game's earlier estimates) on the rounded value of every update;
+    - quantum = 0: a PartitionUpdater per game on the exact v_hat (no rounding at all)."""
 
-    def __init__(self, game: Game, grid: Grid, controls: Controls, quantum: float) -> None:
+    def __init__(self, game: Game, grid: Grid, controls: Controls, quantum: float,
+                 memo: bool = True) -> None:
         self.game, self.grid, self.controls, self.quantum = game, grid, controls, quantum
+        self.memoised = memo and quantum > 0
         # one memo per process and (game, grid, controls, quantum): the latency sweep's runs share it
         self.memo: dict[int, Partition] = \
-            _MEMOS.setdefault((game, grid, controls, float(quantum)), {}) if quantum > 0 else {}
+            _MEMOS.setdefault((game, grid, controls, float(quantum)), {}) if self.memoised else {}
         self.computed = 0
         self.updater: PartitionUpdater | None = None
 
     def new_game(self) -> None:
-        if self.quantum <= 0:
+        if not self.memoised:
             self.updater = PartitionUpdater(self.game, self.grid, self.controls)
 
     def key(self, ve_hat: float) -> float:
-        v = max(0.0, min(ve_hat, 0.99 * self.game.vp))
-        if self.quantum > 0:
-            v = min(round(v / self.quantum) * self.quantum, 0.99 * self.game.vp)
-        return v
+        """The speed the update assumes (partition.ve_hat_for_update, the service's one place)."""
+        return ve_hat_for_update(ve_hat, self.game, quantum=self.quantum)[0]
 
     def get(self, ve_hat: float) -> tuple[Partition, float]:
         """The partition and the seconds its computation took (0 from the memo)."""
         v = self.key(ve_hat)
-        if self.quantum > 0:
-            q = int(round(v / self.quantum))
-            hit = self.memo.get(q)
+        if self.memoised:
+            hit = self.memo.get(int(round(v / self.quantum)))
             if hit is not None:
                 return hit, 0.0
         t0 = time.perf_counter()
-        if self.quantum <= 0 and self.updater is not None:
+        if not self.memoised and self.updater is not None:
             part = self.updater.update(v).partition
         else:
             part = update_partition(self.game, v, self.grid, self.controls).partition
         secs = time.perf_counter() - t0
         self.computed += 1
-        if self.quantum > 0:
+        if self.memoised:
             self.memo[int(round(v / self.quantum))] = part
         return part, secs
 
@@ -252,8 +253,8 @@ class Batch:
     lanes of cases ii/iii, the services' own SpeedEstimator (filterpy) and the partition memo in
     Python. The kernels repeat the services' arithmetic operation for operation, so each lane is
     the game Player.play computes (bit for bit; tests/test_ttc.py checks it on a sample).
-    Needs the partition memo (vhat_quantum > 0); with quantum 0 (a PartitionUpdater per game,
-    the service's exact path) `play` falls back to Player.play game by game."""
+    Needs the partition memo (PartitionSource.memoised); without it (a PartitionUpdater per
+    game) `play` falls back to Player.play game by game."""
 
     def __init__(self, player: "Player") -> None:
         from . import pursuit_ttc_kernels as KB
@@ -323,7 +324,7 @@ class Batch:
                   for i, k in enumerate(ks)}
         if len(starts) != len(ks):
             raise InvalidParameter("a game twice in one batch")
-        if p.vhat_quantum <= 0:
+        if not pl.source.memoised:  # a PartitionUpdater per game: game by game
             return {k: {c: pl.play(k, c, x0=starts[k], timed=timed) for c in cases} for k in ks}
         KB = self.KB
         lanes = [(k, c) for k in ks for c in cases]

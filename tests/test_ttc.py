@@ -125,7 +125,8 @@ def test_the_batch_plays_the_services_code_path(run50, vf):
 @pytest.mark.slow
 def test_the_batch_plays_the_services_code_path_at_full_size(tmp_path):
     """As above at the run's own sizes (grid 51, V* grid 101, t_max 60, latency model) on 12
-    games x 4 cases, with the uncached service path (quantum 0) on 2 games x (ii, iii)."""
+    games x 4 cases, with the service's update path (a PartitionUpdater per game on the rounded
+    v_hat) and the exact v_hat (quantum 0) on 2 games x (ii, iii)."""
     from swerve.services.pursuit.value_cache import cached_value
 
     vf = cached_value(Game(), Grid(101, 10.0), Controls(), tmp_path)
@@ -136,9 +137,13 @@ def test_the_batch_plays_the_services_code_path_at_full_size(tmp_path):
     for k in range(12):
         for c in T.CASES:
             assert player.play(k, c) == got[k][c], (k, c)
+    service = T.Player(p, vf)
+    service.source = T.PartitionSource(service.game, service.grid, service.controls,
+                                       p.vhat_quantum, memo=False)
     exact = T.Player(dataclasses.replace(p, vhat_quantum=0.0), vf)
     for k in range(2):
         for c in ("ii", "iii"):
+            assert service.play(k, c) == got[k][c], (k, c)
             assert exact.play(k, c) == got[k][c], (k, c)
 
 
@@ -156,12 +161,16 @@ def test_cached_partitions_give_the_uncached_capture_times(vf):
     a = T.Batch(cached).play(range(4), ("ii", "iii"))
     assert a == T.Batch(fresh).play(range(4), ("ii", "iii"))
     assert cached.source.computed < fresh.source.computed / 5
-    exact = T.Player(_params(vhat_quantum=0.0, t_max=12.0), vf)  # the service's path:
-    for k in (0, 2):  # a PartitionUpdater per game on the exact v_hat of every update
+    service = T.Player(_params(t_max=12.0), vf)  # the control-update service's path: a
+    service.source = T.PartitionSource(service.game, service.grid, service.controls, 0.01,
+                                       memo=False)  # PartitionUpdater per game, rounded v_hat
+    exact = T.Player(_params(vhat_quantum=0.0, t_max=12.0), vf)  # exact v_hat, no rounding
+    for k in (0, 2):
         for c in ("ii", "iii"):
             want = a[k][c] if a[k][c] <= 12.0 else math.inf
+            assert service.play(k, c) == want, (k, c)
             assert exact.play(k, c) == want, (k, c)
-    assert exact.source.computed > 50
+    assert exact.source.computed > 50 and service.source.computed > 5
     from swerve.common.pursuit.partition import update_partition
     for v in (0.503, 1.0, 1.4949, 1.97):  # the memo's second answer is the computed one
         want = update_partition(cached.game, cached.source.key(v), cached.grid).partition
