@@ -150,32 +150,6 @@ def dispatch(argv: list[str] | None) -> int | None:
 
 # -------------------------------------------------------------------------------- running
 
-class Progress:
-    """One line with rate and ETA: redrawn in place on a terminal, a plain line every ~5 s
-    (and at the end) otherwise."""
-
-    def __init__(self, total: int, label: str) -> None:
-        self.total, self.label = total, label
-        self.t0 = time.monotonic()
-        self.last = 0.0
-        self.tty = sys.stderr.isatty()
-
-    def show(self, done: int, final: bool = False) -> None:
-        now = time.monotonic()
-        if not final and now - self.last < (0.5 if self.tty else 5.0):
-            return
-        self.last = now
-        el = now - self.t0
-        rate = done / el if el > 0 else 0.0
-        eta = (self.total - done) / rate if rate > 0 else math.inf
-        line = (f"{self.label}: {done}/{self.total} games, {rate:.2f} games/s, "
-                f"{el:.0f} s elapsed, ETA {eta:.0f} s")
-        if self.tty:
-            print("\r" + line, end="\n" if final else "", file=sys.stderr, flush=True)
-        else:
-            print(line, file=sys.stderr, flush=True)
-
-
 def _latency_model(p, cache: Path) -> tuple:
     """The per-v_hat update time table, measured once per (grid, bound) on this machine and
     kept beside V* in the cache (so runs stay reproducible)."""
@@ -201,27 +175,30 @@ def _ignore_sigint() -> None:  # in the workers: the parent handles Ctrl-C and S
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _collect(p, vf, games, cases, workers, progress, flush):
-    """Run the games; returns (results {k: {case: t}}, complete)."""
+def _collect(p, vf, games, cases, workers, label, flush):
+    """Run the games (services/progress: a bar on a terminal, plain lines otherwise); returns
+    (results {k: {case: t}}, complete)."""
     from ..sim import pursuit_ttc as T
+    from .progress import progress
 
     results: dict[int, dict[str, float]] = {}
     gen = T.run_games(p, vf, games, cases, workers, on_start=_ignore_sigint)
     last_flush = time.monotonic()
-    try:
-        for k, res in gen:
-            results[k] = res
-            progress.show(len(results))
-            if time.monotonic() - last_flush > 5.0:
-                flush(results, False)
-                last_flush = time.monotonic()
-        complete = True
-    except KeyboardInterrupt:
-        complete = False
-        print(f"\ninterrupted: keeping {len(results)} games", file=sys.stderr)
-    finally:
-        gen.close()
-    progress.show(len(results), final=True)
+    with progress(games, label, "games") as bar:
+        try:
+            for k, res in gen:
+                results[k] = res
+                bar.update(1)
+                if time.monotonic() - last_flush > 5.0:
+                    flush(results, False)
+                    last_flush = time.monotonic()
+            complete = True
+        except KeyboardInterrupt:
+            complete = False
+        finally:
+            gen.close()
+    if not complete:
+        print(f"interrupted: keeping {len(results)} games", file=sys.stderr)
     return results, complete
 
 
@@ -322,7 +299,7 @@ def run(args) -> int:
 
     t_games = [time.perf_counter()]
     results, complete = _collect(p, vf, args.games, args.cases, args.workers,
-                                 Progress(args.games, "time-to-capture"), flush)
+                                 "time-to-capture", flush)
     x0, ttc, vstar, summ = flush(results, complete)
     if len(results) >= 3:
         from .figures_ttc import draw_diff, draw_fig6_5, draw_vstar
@@ -352,7 +329,7 @@ def _sweep_run(args, p, vf, t_start) -> int:
         pl = p if lat is None else T.replace_latency(p, repr(float(lat)), ())
         label = "case i" if lat is None else f"case ii, latency {lat:g} s"
         results, complete = _collect(pl, vf, args.games, cases, args.workers,
-                                     Progress(args.games, label), lambda r, c: None)
+                                     label, lambda r, c: None)
         ks, ttc = _arrays(results, cases)
         if lat is None:
             ref = dict(zip(ks.tolist(), ttc["i"]))
