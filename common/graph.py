@@ -30,6 +30,9 @@ ROBOTS = ("evader", "pursuer")  # the left turn's two robots
 IROBOT_MODELS = ("create", "roomba500", "create2")  # = hw/oi_packets.Model (tested)
 # the topics a launcher itself publishes (start/end of the game), available to every node
 LAUNCHER_OUTPUTS = ("event",)
+# topics the operator publishes from outside the graph (`swerve stop`: services/estop), by
+# their last part ("robot/evader/estop" too)
+OPERATOR_OUTPUTS = ("estop",)
 
 
 class GraphError(SwerveError, ValueError):
@@ -38,7 +41,8 @@ class GraphError(SwerveError, ValueError):
 
 @dataclass(frozen=True)
 class Param:
-    """One typed parameter: kind is "float", "int", "str", "bool" or "point" (two floats);
+    """One typed parameter: kind is "float", "int", "str", "bool", "point" (two floats) or
+    "strs" (a non-empty list of strings);
     lo/hi bound numbers (and both coordinates of a point), open_lo/open_hi make a bound strict;
     `choices` restricts a str; a default of None means "absent unless given" (optional)."""
 
@@ -96,6 +100,11 @@ class Param:
             if not isinstance(value, list) or len(value) != 2:
                 raise bad("is not a pair [a, b]")
             return [number(v, False) for v in value]
+        if self.kind == "strs":
+            if not isinstance(value, list) or not value or \
+                    not all(isinstance(v, str) for v in value):
+                raise bad("is not a non-empty list of strings")
+            return list(value)
         raise AssertionError(self.kind)
 
 
@@ -125,6 +134,7 @@ class ScenarioSchema:
     params: tuple  # game-wide Params ([game.params])
     kinds: dict  # node name -> NodeKind ("world-{robot}" for one per robot)
     nodes: tuple  # every node name the scenario needs, once each
+    optional: tuple = ()  # node names it may have, at most once each
 
     def kind_of(self, node: str) -> tuple[NodeKind, str | None] | None:
         for pattern, kind in self.kinds.items():
@@ -189,14 +199,20 @@ LEFT_TURN = ScenarioSchema(
         P("clearance", "float", 0.25, 0, 2, doc="planner's margin beyond l (m)"),
     ),
     kinds={
+        # only for a simulated robot: its OI simulator and its Cricket listener's simulator,
+        # each on a pty of its own that the robot's drivers open as they would the hardware
         "world-{robot}": NodeKind(
-            "world", ("event",), ("world", "robot/{robot}/ranges", "event"),
+            "world", ("event",), ("world", "event"),
             (P("truth_period", "float", 0.05, 0.001, 1, doc="true-pose period (s)"),)),
-        # the OI driver (services/irobot; hw/oi_robot): its port and robot name come from the
-        # scenario (the simulator's pty in the left turn); the rest is its own
+        # the OI driver (services/irobot; hw/oi_robot): a real robot's port is the graph's, a
+        # simulated one's the scenario's (its world's pty); the robot name is the scenario's
         "irobot-{robot}": NodeKind(
-            "irobot", ("robot/{robot}/drive",), ("robot/{robot}/robot", "robot/{robot}/event"),
-            (P("model", "str", "create2", choices=IROBOT_MODELS, doc="the robot's OI model"),
+            "irobot", ("robot/{robot}/drive", "robot/{robot}/estop"),
+            ("robot/{robot}/robot", "robot/{robot}/event"),
+            (P("port", "str", None, doc="the robot's serial port, a device path or pyserial "
+               "URL (absent: the pty of its world node)"),
+             P("model", "str", "create2", choices=IROBOT_MODELS,
+               doc="the robot's OI model (a simulated robot's too)"),
              P("mode", "str", "safe", choices=("passive", "safe", "full"),
                doc="OI mode to drive in"),
              # absent: the left turn's 3 command periods, at least 0.5 s (services/leftturn/
@@ -209,11 +225,18 @@ LEFT_TURN = ScenarioSchema(
                doc="dead-man guard process: stop the robot when the driver is dead or frozen "
                    "this long (s); 0: no guard"),
              P("state_period", "float", 0.05, 0.001, 60, doc="RobotState period (s)"))),
-        # optional: a robot's Cricket listener driver (hw/cricket_serial) on its serial port
+        # the robot's Cricket listener driver (hw/cricket_serial) on its serial port
         "cricket-{robot}": NodeKind(
             "cricket", ("event",), ("robot/{robot}/ranges", "robot/{robot}/event"),
-            (P("stale_s", "float", 1.0, 0, 60, open_lo=True, doc="beacon unheard -> stale (s)"),
-             P("range_period", "float", 0.2, 0.001, 10, doc="BeaconRanges period (s)"))),
+            (P("port", "str", None, doc="the listener's serial port, a device path or pyserial "
+               "URL (absent: the pty of its world node)"),
+             P("beacons", "strs", None, doc="a real listener's beacon ids in the distance "
+               "map's order (absent: the simulated listener's)"),
+             P("stale_s", "float", 1.0, 0, 60, open_lo=True, doc="beacon unheard -> stale (s)"),
+             # well below the beacons' 0.2-0.33 s: a reception reaches the EKF at its next
+             # tick (dT), not up to a range_period later
+             P("range_period", "float", 0.1, 0.001, 10,
+               doc="BeaconRanges period (s); each carries the receptions since the last"))),
         "lt-evader": NodeKind(
             "lt-evader", ("robot/evader/ranges", "robot/evader/robot", "fault", "event"),
             ("robot/evader/drive", "pose", "fault", "event")),
@@ -221,8 +244,10 @@ LEFT_TURN = ScenarioSchema(
             "lt-pursuer", ("robot/pursuer/ranges", "robot/pursuer/robot", "fault", "event"),
             ("robot/pursuer/drive", "pose", "fault", "event")),
     },
-    nodes=("world-evader", "world-pursuer", "irobot-evader", "irobot-pursuer", "lt-evader",
+    # world-{robot} is optional: present for a simulated robot, absent for a real one
+    nodes=("irobot-evader", "irobot-pursuer", "cricket-evader", "cricket-pursuer", "lt-evader",
            "lt-pursuer"),
+    optional=("world-evader", "world-pursuer"),
 )
 
 SCHEMAS = {"pursuit": PURSUIT, "left-turn": LEFT_TURN}
@@ -314,6 +339,30 @@ def _check_game(scenario: str, params: dict, source: str) -> None:
                              f"vp = {params['vp']:g} (else the pursuer never captures)")
 
 
+def _check_robots(nodes: dict, source: str) -> None:
+    """A robot with a world node is simulated: its drivers open the world's ptys (on its
+    machine, no port given); one without is real: its drivers need its ports."""
+    for r in ROBOTS:
+        world = nodes.get(f"world-{r}")
+        for dev in (f"irobot-{r}", f"cricket-{r}"):
+            n = nodes[dev]
+            port = n.params["port"]
+            if world is not None and n.machine != world.machine:
+                raise GraphError(f"{source}: {dev} must run on world-{r}'s machine "
+                                 f"(the simulator's pty is local)")
+            if world is not None and port is not None:
+                raise GraphError(f"{source}: nodes.{dev}.port = {port!r}, but robot {r} is "
+                                 f"simulated by world-{r} (its drivers open its ptys): drop "
+                                 f"the port or the world node")
+            if world is None and port is None:
+                raise GraphError(f"{source}: nodes.{dev}.port is missing: no world-{r} "
+                                 f"simulates robot {r}, so its device must be named")
+        beacons = nodes[f"cricket-{r}"].params["beacons"]
+        if world is not None and beacons is not None:
+            raise GraphError(f"{source}: nodes.cricket-{r}.beacons is for a real listener; "
+                             f"world-{r}'s simulated one has its own ids")
+
+
 def validate(raw: dict, source: str, overrides: dict | None = None,
              node_overrides: dict | None = None) -> Graph:
     """The parsed TOML -> Graph, or GraphError with one line naming `source` and the key.
@@ -369,10 +418,11 @@ def validate(raw: dict, source: str, overrides: dict | None = None,
             raise GraphError(f"{source}: nodes[{k}] has no name")
         found = schema.kind_of(name)
         if found is None:
-            near = difflib.get_close_matches(name, list(schema.nodes), n=1)
+            known = [*schema.nodes, *schema.optional]
+            near = difflib.get_close_matches(name, known, n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
             raise GraphError(f"{source}: unknown {scenario} node {name!r}{hint} "
-                             f"(nodes: {', '.join(schema.nodes)})")
+                             f"(nodes: {', '.join(known)})")
         kind, robot = found
         where = f"nodes.{name}."
         _unknown(n, (*NODE_KEYS, *(s.name for s in kind.params)), where, source)
@@ -407,17 +457,16 @@ def validate(raw: dict, source: str, overrides: dict | None = None,
     produced = set(LAUNCHER_OUTPUTS).union(*(n.outputs for n in nodes))
     for n in nodes:
         for t in n.inputs:
-            if t not in produced:
+            if t not in produced and t.rsplit("/", 1)[-1] not in OPERATOR_OUTPUTS:
                 raise GraphError(f"{source}: input {t!r} of node {n.name} is produced by no node")
     for name in schema.nodes:
         if names.count(name) != 1:
             raise GraphError(f"{source}: needs each of {', '.join(schema.nodes)} once "
                              f"({name}: {names.count(name)})")
+    for name in schema.optional:
+        if names.count(name) > 1:
+            raise GraphError(f"{source}: {name} may appear once ({names.count(name)})")
     if scenario == "left-turn":
-        where = {n.name: n.machine for n in nodes}
-        for r in ROBOTS:
-            if where[f"irobot-{r}"] != where[f"world-{r}"]:
-                raise GraphError(f"{source}: irobot-{r} must run on world-{r}'s machine "
-                                 f"(the simulator's pty is local)")
+        _check_robots({n.name: n for n in nodes}, source)
     return Graph(source, game["id"], game["start_on"], scenario, params, machines, tuple(nodes),
                  frozenset(given))

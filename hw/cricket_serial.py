@@ -150,15 +150,20 @@ class CricketListener:
         with self._lock:
             return dict(self._heard)
 
-    def ranges(self, now: float | None = None) -> dict[str, float]:
-        """{beacon id: distance (m)} of the beacons heard within stale_s; LinkError once the
-        line is lost for good."""
+    def fresh(self, now: float | None = None) -> dict[str, Heard]:
+        """{beacon id: Heard} of the beacons heard within stale_s, read under one lock (a
+        reception's distance and count belong together); LinkError once the line is lost for
+        good."""
         if self.link_error:
             raise LinkError(self.link_error)
         now = time.monotonic() if now is None else now
         with self._lock:
-            return {b: h.reading.distance_m for b, h in self._heard.items()
-                    if now - h.t <= self.stale_s}
+            return {b: h for b, h in self._heard.items() if now - h.t <= self.stale_s}
+
+    def ranges(self, now: float | None = None) -> dict[str, float]:
+        """{beacon id: distance (m)} of the beacons heard within stale_s; LinkError once the
+        line is lost for good."""
+        return {b: h.reading.distance_m for b, h in self.fresh(now).items()}
 
     def stale(self, now: float | None = None) -> list[str]:
         """Beacons heard once but not within stale_s."""

@@ -153,6 +153,39 @@ class Robot:
         raw = self.read([Packet.OI_MODE])[Packet.OI_MODE]
         return MODES.get(raw - 1 if self.mode_plus_one else raw, "unknown")
 
+    def identify(self, timeout: float = 0.3) -> Model:
+        """Which model is on the line, whatever this object was told: the OI has no model
+        query, but the models differ in what they answer (OI §17; shared/reference/irobot-oi
+        §1, §16): packets 43-58 exist on the Roombas only (a Create 1 sends no reply bytes
+        for an unknown ID), Stop (173) on the Create 2 only (a Roomba 500 drops the unknown
+        opcode; a Create 2 goes Off and answers no query). So: query packet 35 (every model:
+        no reply = a device that answers nothing, LinkError), then 43 (no reply: a Create 1),
+        then Stop + 35 (no reply: a Create 2, else a Roomba 500). A real Create 2 plays its
+        stop song. Leaves the robot as `start()` does: stopped, Safe. Before `stream()` only
+        (the stream would fill the replies)."""
+        if self._stream is not None:
+            raise OIError("identify() before stream(): the stream would fill the replies")
+
+        def ask(cmd: bytes, n: int) -> bool:
+            with self._io:
+                self.link.flush_input()
+                self.link.write(cmd)
+                got = self.link.read_exact(n, timeout)
+            time.sleep(0.02)  # a late byte must not land in the next reply
+            return len(got) == n
+
+        with self._lock:
+            if not ask(bytes([P.SENSORS, Packet.OI_MODE]), 1):
+                raise LinkError(f"{self.link.port_name} answers nothing: no reply to a sensor "
+                                f"query within {timeout:g} s")
+            if not ask(bytes([P.SENSORS, Packet.LEFT_ENCODER]), 2):
+                found = Model.CREATE1
+            else:
+                found = Model.ROOMBA500 if ask(bytes([P.STOP, P.SENSORS, Packet.OI_MODE]), 1) \
+                    else Model.CREATE2
+        self.start()  # Stop left a Create 2 Off: back to stopped and Safe
+        return found
+
     # ------------------------------------------------------------------ motion
     def drive(self, velocity: float, radius: int) -> None:
         data = C.drive(velocity, radius)

@@ -1,11 +1,14 @@
 """`swerve check-hw --robot PORT --model M [--listener PORT]`: the pre-flight check a user runs
 before a hardware run. It opens the robot through the OI driver (hw/oi_robot: stop + Safe
-first, then the sensor stream) and reports its OI mode, battery and one sensor frame; with
+first), asks it which model it is (`Robot.identify`: what it answers; a Create 2 plays its stop
+song), then streams and reports its OI mode, battery and one sensor frame; with
 `--listener` it opens the Cricket listener (hw/cricket_serial) and reports the beacons heard
 with their distances. Anything missing -- a port that does not exist, a device that answers
-nothing within its window, a listener that sends no Cricket line -- is one line on stderr
-naming the device, exit 2; every wait is bounded (no hang). The robot is left stopped, in
-Passive (the driver's clean close)."""
+nothing within its window, a robot that answers as another model than --model, a listener
+that sends no Cricket line -- is one line on stderr naming the device, exit 2; every wait is
+bounded (no hang). The robot is left stopped, in Passive (the driver's clean close). The
+launch of a hardware graph runs the same checks on its real devices before anything starts
+(services/leftturn/scenario)."""
 
 from __future__ import annotations
 
@@ -21,7 +24,9 @@ class DeviceError(SwerveError):
     pass
 
 
-def _check_robot(port: str, model: str) -> list[str]:
+def check_robot(port: str, model: str, model_key: str = "--model") -> list[str]:
+    """The robot's report lines, or DeviceError naming it (`model_key`: where the expected
+    model was given, for the message)."""
     from ..hw.oi_robot import Robot
     from ..hw.oi_serial import LinkError
 
@@ -31,6 +36,11 @@ def _check_robot(port: str, model: str) -> list[str]:
         raise DeviceError(f"robot {port}: {exc}") from None
     try:
         robot.start()
+        found = robot.identify()
+        if found.value != model:
+            raise DeviceError(f"robot {port} answers as a {found.value}, not the {model} of "
+                              f"{model_key} (packets 43-58: Roombas only, Stop 173: Create 2 "
+                              f"only)")
         robot.stream()
         deadline = time.monotonic() + ROBOT_WINDOW_S
         while time.monotonic() < deadline:
@@ -55,7 +65,9 @@ def _check_robot(port: str, model: str) -> list[str]:
         robot.close()
 
 
-def _check_listener(port: str, listen_s: float) -> list[str]:
+def check_listener(port: str, listen_s: float, first_only: bool = False) -> list[str]:
+    """The listener's report lines (`first_only`: return at its first Cricket line instead of
+    listening the whole window), or DeviceError naming it."""
     from ..hw.cricket_serial import CricketListener
     from ..hw.oi_serial import LinkError
 
@@ -64,7 +76,11 @@ def _check_listener(port: str, listen_s: float) -> list[str]:
     except LinkError as exc:
         raise DeviceError(f"listener {port}: {exc}") from None
     try:
-        time.sleep(listen_s)
+        t0 = time.monotonic()
+        end = t0 + listen_s
+        while time.monotonic() < end and not (first_only and listener.heard()) \
+                and not listener.link_error:
+            time.sleep(0.02)
         heard = listener.heard()
         st = listener.stats
         if listener.link_error:
@@ -74,7 +90,8 @@ def _check_listener(port: str, listen_s: float) -> list[str]:
                     f"{st.bytes} bytes, no Cricket line" if st.bytes else "nothing")
             raise DeviceError(f"listener {port} answers {what} within {listen_s:g} s "
                               f"(wrong port, or no beacon in range?)")
-        out = [f"listener {port}: {len(heard)} beacons in {listen_s:g} s, {st.lines} lines, "
+        out = [f"listener {port}: {len(heard)} beacons in {time.monotonic() - t0:.1f} s, "
+               f"{st.lines} lines, "
                f"{st.bad_lines} bad"]
         for b in sorted(heard):
             h = heard[b]
@@ -89,10 +106,10 @@ def check_hw(robot: str, model: str, listener: str | None, listen_s: float = 1.5
     """Print the report; 0 when every device answered, else DeviceError (exit 2 upstream)."""
     if not listen_s > 0:
         raise DeviceError("--listen-s must be > 0")
-    lines = _check_robot(robot, model)
+    lines = check_robot(robot, model)
     print("\n".join(lines), flush=True)
     if listener is not None:
-        print("\n".join(_check_listener(listener, listen_s)), flush=True)
+        print("\n".join(check_listener(listener, listen_s)), flush=True)
     print("check-hw: ok", flush=True)
     return 0
 

@@ -223,6 +223,8 @@ def _build() -> argparse.ArgumentParser:
                     help="the OI model to simulate")
     rs.add_argument("--print-port", action="store_true", help="print the device path first")
     rs.add_argument("--link", type=Path, help="stable symlink to create for the device")
+    rs.add_argument("--record", type=Path, help="the simulator's own CSV record of the robot "
+                    "(time, mode, wheel speeds, pose every 15 ms)")
     st = sub.add_parser("stop", help="e-stop: stop every robot of a game now, end the game")
     st.add_argument("--run", type=Path, help="the game of this `swerve run` folder (bus.json)")
     st.add_argument("--connect", help="a Zenoh endpoint of the game's router (every game on it, "
@@ -335,10 +337,13 @@ def _robot_sim(args) -> int:
             fresh_out(parent / ".swerve-probe", "--link")
         except SwerveError:
             raise UsageError(f"--link {args.link}: folder {parent} is not writable") from None
+    if args.record is not None:
+        _out_file(args.record, "--record", ".csv")
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
-    sim = RobotSim(args.model, link=str(args.link) if args.link else None).start()
+    sim = RobotSim(args.model, link=str(args.link) if args.link else None,
+                   record=str(args.record) if args.record else None).start()
     try:
         if args.print_port:
             print(sim.port, flush=True)

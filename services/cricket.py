@@ -4,10 +4,13 @@ the serial link and the stale-beacon logic live in hw/cricket_lines and hw/crick
 Params: `port` (device path or pyserial URL), `robot`, `beacons` (the beacon ids of the map in
 its order: bit i of BeaconRanges.heard is beacons[i] -- the EKF's distance map h_i is indexed
 the same way), `stale_s` (a beacon unheard for longer is left out), `range_period` (s between
-BeaconRanges, divided by `speedup` like every left-turn period).
+BeaconRanges, divided by `speedup` like every left-turn period). Defaults: the graph's
+(common/graph, node kind cricket-{robot}).
 
 Keys under swerve/<game>/robot/<name>/: `ranges` (BeaconRanges, once the game has started:
-t is scenario time, the world service's convention) and `event` (a fault `link_lost` when the
+t is scenario time, the world service's convention; each carries the beacons received since
+the previous one, each reception once -- the EKF must not count a held distance as a new
+measurement -- and none when nothing new came) and `event` (a fault `link_lost` when the
 listener's port is lost for good: the service then exits EXIT_LINK_LOST so its supervisor
 restarts it, as the OI driver does; `unknown_beacon` once per id not in the map).
 """
@@ -20,6 +23,7 @@ import time
 
 from ..common import messages as M
 from ..common.errors import InvalidParameter
+from ..common.graph import LEFT_TURN
 from ..hw.cricket_lines import CricketLineError, check_beacon_id
 from ..hw.cricket_serial import CricketListener
 from ..hw.oi_serial import LinkError
@@ -27,6 +31,7 @@ from ..hw.oi_serial import LinkError
 log = logging.getLogger("swerve.cricket")
 
 EXIT_LINK_LOST = 3
+DEFAULTS = {s.name: s.default for s in LEFT_TURN.kinds["cricket-{robot}"].params}
 
 
 def beacon_map(value: object) -> list[str]:
@@ -47,6 +52,17 @@ def beacon_map(value: object) -> list[str]:
     return out
 
 
+def new_receptions(fresh: dict, published: dict) -> dict[str, float]:
+    """{id: m} of the fresh beacons (CricketListener.fresh: id -> Heard) received since
+    `published` (id -> reception count already sent), which is brought up to date."""
+    out = {}
+    for b, h in fresh.items():
+        if h.count > published.get(b, 0):
+            out[b] = h.reading.distance_m
+            published[b] = h.count
+    return out
+
+
 def to_message_fields(ranges: dict, beacons: list[str]) -> tuple[int, tuple]:
     """{id: m} -> (heard mask, ranges in beacon order), ids not in the map left out."""
     mask, rs = 0, []
@@ -64,15 +80,17 @@ def run(cfg: dict, stop: threading.Event) -> int:
     if not isinstance(p.get("port"), str):
         raise InvalidParameter(f"params.port = {p.get('port')!r} is not a device path")
     speedup = float(p.get("speedup", 1.0))
-    listener = CricketListener(p["port"], stale_s=float(p.get("stale_s", 1.0)) / speedup,
+    listener = CricketListener(p["port"], stale_s=float(p.get("stale_s", DEFAULTS["stale_s"]))
+                               / speedup,
                                reconnect_s=float(p.get("reconnect_s", 10.0))).start()
     from .bus import Bus  # after the port opened: a missing device is exit 2 before the bus
     from .runtime import Pacer, ScenarioClock, write_stats
     clock = ScenarioClock(speedup)
     bus = Bus(f"cricket-{name}", cfg["game"], cfg["bus"])  # the game's `event`: its start
     bus.subscribe("event", clock.on_event)
-    pacer = Pacer(float(p.get("range_period", 0.2)) / speedup)
-    sent, empty, unknown, faults = 0, 0, set(), []
+    pacer = Pacer(float(p.get("range_period", DEFAULTS["range_period"])) / speedup)
+    sent, receptions, empty, unknown, faults = 0, 0, 0, set(), []
+    published: dict = {}  # beacon -> receptions sent
     code = 0
 
     def fault(kind: str, detail: dict) -> None:
@@ -83,27 +101,28 @@ def run(cfg: dict, stop: threading.Event) -> int:
     try:
         while pacer.wait(stop):
             try:
-                ranges = listener.ranges(time.monotonic())
+                fresh = listener.fresh(time.monotonic())
             except LinkError as exc:
                 fault("link_lost", {"error": str(exc)[:200]})
                 code = EXIT_LINK_LOST
                 break
-            for b in set(ranges) - set(beacons) - unknown:
+            for b in set(fresh) - set(beacons) - unknown:
                 unknown.add(b)
                 fault("unknown_beacon", {"beacon": b})
             if not clock.started:
                 continue
-            mask, rs = to_message_fields(ranges, beacons)
+            mask, rs = to_message_fields(new_receptions(fresh, published), beacons)
             if not mask:
                 empty += 1
                 continue
             t = clock.now()
             bus.publish(f"robot/{name}/ranges", lambda h: M.BeaconRanges(h, name, t, mask, rs))
             sent += 1
+            receptions += len(rs)
     finally:
         listener.close()
         st = listener.stats
-        stats = {"ranges_sent": sent, "empty_periods": empty, "lines": st.lines,
+        stats = {"ranges_sent": sent, "receptions_sent": receptions, "empty_periods": empty, "lines": st.lines,
                  "bad_lines": st.bad_lines, "overlong": st.overlong, "bytes": st.bytes,
                  "by_format": {str(k): v for k, v in st.by_format.items()},
                  "stale": listener.stale(), "unknown_beacons": sorted(unknown),

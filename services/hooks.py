@@ -1,5 +1,7 @@
 """The scenario hooks of the one launcher (services/launcher) and the launch they act on.
 A scenario (services/pursuit/scenario, services/leftturn/scenario) subclasses Hooks:
+  check     what this machine's share needs outside the graph (its real devices), before
+            any file or process: a SwerveError is bad input (exit 2)
   prepare   parameters derived from the graph's, files the nodes need (before any process)
   start     this machine's nodes in the order they need (a driver after its robot's simulator)
   ready     what the starting machine still waits for before it starts the game
@@ -132,6 +134,10 @@ class Hooks:
     # `swerve run` writes pids.json (for fault injection) once the nodes are started, or only
     # when the game starts (a kill must then land in the game)
     pids_at_start = True
+
+    def check(self, graph: Graph, machine: str, only: str | None = None) -> None:
+        """Before anything is written or started (`only`: the one node of `--node`); raise a
+        SwerveError for bad input."""
 
     def prepare(self, L: Launch) -> None:
         L.params = dict(L.graph.params)

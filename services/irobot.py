@@ -2,7 +2,9 @@
 OI, its decoding and the safety logic live in hw/).
 
 Keys live under swerve/<game>/robot/<name>/: `drive` (DriveCommand in) is turned into wheel
-speeds; `robot` (RobotState out, 20 Hz, paced) carries odometry, bumps, cliffs, wheel drops,
+speeds; `estop` (the operator's e-stop, `swerve stop`: services/estop) stops the wheels at once
+and every later drive command is refused (counted) -- an agent still driving cannot start the
+robot again; `robot` (RobotState out, 20 Hz, paced) carries odometry, bumps, cliffs, wheel drops,
 battery and the OI mode; a safety stop, a wheel drop or a lost link is published as a fault
 `event`.
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 
 from ..common import messages as M
 from ..hw.oi_data import SafetyMonitor
@@ -42,18 +45,40 @@ def run(cfg: dict, stop: threading.Event) -> int:
     robot.set_mode(str(p["mode"]))
     robot.stream()
     bus = Bus("irobot", f"{cfg['game']}/robot/{name}", cfg["bus"])
-    rejected = {"drive": 0}
+    rejected = {"drive": 0, "after_estop": 0}
     faults: list[str] = []
+    estop = {"at_wall": None, "reason": None}
+    gate = threading.Lock()  # a drive command and the e-stop never interleave
     code = 0
 
     def on_drive(m: M.DriveCommand) -> None:
-        try:
-            robot.drive_twist(m.speed * 1000.0, m.turn_rate)
-        except (LinkError, ValueError) as exc:
-            rejected["drive"] += 1
-            if rejected["drive"] <= 10 or rejected["drive"] % 100 == 0:
-                log.warning("drive command rejected (%d so far): %s", rejected["drive"], exc)
+        with gate:
+            if estop["at_wall"] is not None:
+                rejected["after_estop"] += 1
+                return
+            try:
+                robot.drive_twist(m.speed * 1000.0, m.turn_rate)
+            except (LinkError, ValueError) as exc:
+                rejected["drive"] += 1
+                if rejected["drive"] <= 10 or rejected["drive"] % 100 == 0:
+                    log.warning("drive command rejected (%d so far): %s", rejected["drive"], exc)
+
+    def on_estop(m: M.GameEvent) -> None:
+        if m.kind != "end":
+            return
+        with gate:
+            first = estop["at_wall"] is None
+            if first:
+                estop.update(at_wall=time.time(), reason=m.detail.get("reason"))
+            try:
+                robot.stop_motion()
+            except LinkError as exc:  # the supervisor's stop at the port is the backstop
+                log.error("e-stop: could not stop the robot: %s", exc)
+        if first:
+            log.warning("e-stop (%s): robot stopped, drive commands refused from now on",
+                        m.detail.get("reason"))
     bus.subscribe("drive", on_drive)
+    bus.subscribe("estop", on_estop)
 
     def fault(kind: str, detail: dict) -> None:
         faults.append(kind)
@@ -83,6 +108,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         robot.close()
         stats = {
             "faults": faults, "rejected": rejected, "watchdog_stops": robot.watchdog_stops,
+            "estop": estop,
             "stream": vars(robot.stream_stats) if robot.stream_stats else None,
             "odometry": robot.odometry_stats, "reconnects": robot.link.reconnects,
             "link_error": robot.link_error, "messages": bus.stats_dict(),

@@ -60,6 +60,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         if node not in here:
             raise LaunchError(f"--node {node}: {g.source} runs no such node on {machine} "
                               f"(its nodes: {', '.join(here) or 'none'})")
+    hooks = scenario_hooks(g.scenario)
+    hooks.check(g, machine, node)  # e.g. the real devices: bad input (exit 2) before any file
     stamp = time.strftime("%Y%m%d-%H%M%S")
     default = (f"left-turn-{stamp}" if g.scenario == "left-turn" else stamp) if run_mode \
         else f"{machine}-{stamp}" if node is None else f"{machine}-{node}-{stamp}"
@@ -71,7 +73,6 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     local = [e.replace("0.0.0.0", "127.0.0.1") for e in m.listen]
     L = Launch(g, machine, run_dir, {"mode": "client", "connect": local[:1]}, headless,
                only=node)
-    hooks = scenario_hooks(g.scenario)
     hooks.prepare(L)
     router = None
     if node is None or not _listening(local[0]):  # --node beside a running launch: join it

@@ -35,8 +35,9 @@ def _kind_specs(service: str) -> tuple[tuple, bool]:
     return (), False
 
 
-# the driver's port and robot name come from the scenario (or `swerve service irobot
-# --port --robot`), not the graph; its other parameters are the graph's (common/graph)
+# the driver's port (a real robot's from the graph, a simulated one's from the scenario, or
+# `swerve service irobot --port`) and robot name must be non-empty strings; its other
+# parameters are the graph's (common/graph)
 IROBOT = ("port", "robot")
 
 

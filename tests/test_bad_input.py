@@ -90,6 +90,10 @@ name = "irobot-evader"
 machine = "evader-pc"
 
 [[nodes]]
+name = "cricket-evader"
+machine = "evader-pc"
+
+[[nodes]]
 name = "lt-evader"
 machine = "evader-pc"
 
@@ -102,9 +106,16 @@ name = "irobot-pursuer"
 machine = "pursuer-pc"
 
 [[nodes]]
+name = "cricket-pursuer"
+machine = "pursuer-pc"
+
+[[nodes]]
 name = "lt-pursuer"
 machine = "pursuer-pc"
 """
+
+
+WORLD_PURSUER = '[[nodes]]\nname = "world-pursuer"\nmachine = "pursuer-pc"\n\n'
 
 
 def _sub(text: str, old: str, new: str) -> str:
@@ -178,6 +189,24 @@ GRAPHS: dict[str, str | bytes] = {
                      'name = "irobot-evader"\nmachine = "pursuer-pc"'),
     "lt_unknown_node": _sub(LEFT_TURN_GRAPH, 'name = "lt-evader"', 'name = "lt-evader2"'),
     "lt_pursuit_param": _sub(LEFT_TURN_GRAPH, "seed = 0", "seed = 0\ngrid = 51"),
+    # hardware graphs: a simulated robot's drivers take its world's ptys, a real one's need
+    # ports; a model is one of three; a port that does not exist is refused before any start
+    "lt_port_on_sim": _sub(LEFT_TURN_GRAPH, 'name = "irobot-evader"\nmachine = "evader-pc"',
+                           'name = "irobot-evader"\nmachine = "evader-pc"\nport = "/dev/x"'),
+    "lt_no_port": _sub(LEFT_TURN_GRAPH, WORLD_PURSUER, ""),
+    "lt_model": _sub(LEFT_TURN_GRAPH, 'name = "irobot-evader"\nmachine = "evader-pc"',
+                     'name = "irobot-evader"\nmachine = "evader-pc"\nmodel = "roomba560"'),
+    "lt_beacons_sim": _sub(LEFT_TURN_GRAPH, 'name = "cricket-evader"\nmachine = "evader-pc"',
+                           'name = "cricket-evader"\nmachine = "evader-pc"\nbeacons = ["1"]'),
+    "lt_beacons_str": _sub(LEFT_TURN_GRAPH, 'name = "cricket-evader"\nmachine = "evader-pc"',
+                           'name = "cricket-evader"\nmachine = "evader-pc"\nbeacons = "1"'),
+    "lt_two_worlds": LEFT_TURN_GRAPH + '\n[[nodes]]\nname = "world-evader"\nmachine = "evader-pc"\n',
+    "lt_hil_no_device": _sub(_sub(_sub(
+        LEFT_TURN_GRAPH, WORLD_PURSUER, ""),
+        'name = "irobot-pursuer"\nmachine = "pursuer-pc"\n',
+        'name = "irobot-pursuer"\nmachine = "pursuer-pc"\nport = "/dev/ttyNOPE0"\n'),
+        'name = "cricket-pursuer"\nmachine = "pursuer-pc"\n',
+        'name = "cricket-pursuer"\nmachine = "pursuer-pc"\nport = "/dev/ttyNOPE1"\n'),
 }
 
 GOOD_PARAMS = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, "x0": [2.0, 0.0], "seed": 0,
@@ -381,7 +410,12 @@ CASES += [(f"launch {G % name} --machine {'evader-pc' if name.startswith('lt_') 
     ("lt_speedup", "speedup"), ("lt_speedup_str", "speedup"), ("lt_turn", "turn_x1"),
     ("lt_seed", "seed"), ("lt_clearance", "clearance"), ("lt_split", "irobot-evader"),
     ("lt_unknown_node", "lt-evader2"), ("lt_pursuit_param", "grid"),
+    ("lt_port_on_sim", "irobot-evader.port"), ("lt_no_port", "irobot-pursuer.port"),
+    ("lt_model", "roomba560"), ("lt_beacons_sim", "cricket-evader.beacons"),
+    ("lt_beacons_str", "beacons"), ("lt_two_worlds", "world-evader"),
 ]]
+CASES += [(f"launch {G % 'lt_hil_no_device'} --machine pursuer-pc", 2, "/dev/ttyNOPE0"),
+          (f"run --headless --graph {G % 'lt_hil_no_device'}", 2, "irobot-pursuer")]
 
 # service NAME --config FILE (and the irobot driver's own flags)
 CASES += [

@@ -220,3 +220,19 @@ def test_overlong_runs_without_newline_are_one_bad_line_each():
         finally:
             L.close()
     assert not os.path.exists(sim.port)
+
+
+def test_each_reception_is_published_once():
+    """services/cricket: a message carries the beacons received since the previous one -- a
+    held distance is not a new measurement for the EKF."""
+    from swerve.hw.cricket_lines import Reading
+    from swerve.hw.cricket_serial import Heard
+    from swerve.services.cricket import new_receptions, to_message_fields
+
+    def h(cm, count):
+        return Heard(Reading("b", "", cm, 3, (0, 0, 0)), 0.0, count)
+    published: dict = {}
+    assert new_receptions({"a": h(100, 1), "b": h(200, 4)}, published) == {"a": 1.0, "b": 2.0}
+    assert new_receptions({"a": h(100, 1), "b": h(200, 4)}, published) == {}
+    assert new_receptions({"a": h(150, 2), "b": h(200, 4)}, published) == {"a": 1.5}
+    assert to_message_fields({"a": 1.5}, ["b", "a"]) == (0b10, (1.5,))

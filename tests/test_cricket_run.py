@@ -74,14 +74,29 @@ def test_the_cricket_service_publishes_the_ranges_the_ekf_reads(tmp_path):
                 break
         truth = sim.system.true_ranges(np.asarray([1.5, 1.0]))
         heard = np.flatnonzero(truth <= sim.system.sense_range)
-        assert wait_until(lambda: got[-1].heard == sum(1 << int(i) for i in heard), 5)
-        m = got[-1]
-        assert m.robot == "evader" and m.t > 0
-        assert np.allclose(m.ranges, truth[heard], atol=0.12)
-        sim.silence(int(heard[0]))  # a silent beacon leaves the message within stale_s
-        t = time.monotonic()
-        assert wait_until(lambda: not got[-1].heard >> int(heard[0]) & 1, 3)
-        assert time.monotonic() - t < 1.2
+        all_heard = sum(1 << int(i) for i in heard)
+
+        def union(msgs) -> int:
+            out = 0
+            for m in msgs:
+                out |= m.heard
+            return out
+        # each message carries the receptions since the previous one (beacons at 3-5 Hz,
+        # messages at 10 Hz): over a second every beacon in range, each distance once
+        n0 = len(got)
+        assert wait_until(lambda: union(got[n0:]) == all_heard, 5)
+        for m in got[n0:]:
+            assert m.robot == "evader" and m.t > 0 and 1 <= len(m.ranges) <= len(heard)
+            idx = [i for i in range(len(truth)) if m.heard >> i & 1]
+            assert np.allclose(m.ranges, truth[idx], atol=0.12)
+        lines = sum(sim.counters["per_beacon"])
+        sim.silence(int(heard[0]))  # a silent beacon leaves the messages at once
+        time.sleep(0.3)
+        n1 = len(got)
+        time.sleep(1.0)
+        assert len(got) > n1 + 5 and not union(got[n1:]) >> int(heard[0]) & 1
+        assert union(got[n1:]) == all_heard & ~(1 << int(heard[0]))
+        assert sum(len(m.ranges) for m in got) <= lines  # no reception sent twice
         sim.stop()  # unplugged for longer than the reconnect window
         rc = p.wait(timeout=15)
     finally:

@@ -131,7 +131,8 @@ def test_estop_stops_both_robots_within_half_a_second_and_ends_the_game(tmp_path
                 poses[m.robot].append((time.monotonic(), m.x1, m.x2))
         subs = [s.declare_subscriber(root + "world", on_world),
                 s.declare_subscriber(root + "**/estop",
-                                     lambda _: seen_estop.append(time.monotonic()))]
+                                     lambda _: seen_estop.append((time.monotonic(),
+                                                                  time.time())))]
         def moving() -> bool:  # both robots well under way
             with lock:
                 return all(len(r) > 2 and math.hypot(r[-1][1] - r[0][1],
@@ -153,7 +154,7 @@ def test_estop_stops_both_robots_within_half_a_second_and_ends_the_game(tmp_path
         if s is not None:
             s.close()
     assert seen_estop
-    t0 = seen_estop[0]
+    t0, t0_wall = seen_estop[0]
     for robot, rows in poses.items():
         after = [r for r in rows if r[0] >= t0]
         # standing still from the first pose 0.5 s after the e-stop on (< 2 mm in all): the
@@ -165,6 +166,16 @@ def test_estop_stops_both_robots_within_half_a_second_and_ends_the_game(tmp_path
         assert moved < 0.002, (robot, moved)
         before = [r for r in rows if t0 - 1.0 <= r[0] < t0]
         assert math.hypot(before[-1][1] - before[0][1], before[-1][2] - before[0][2]) > 0.05
+    # the robots' side (each simulator's own record, every 15 ms): wheels at 0 within 0.1 s
+    # of the e-stop and never driven again -- the drivers refuse the agents' drive commands
+    from swerve.sim.oi.pty import read_record
+    for robot in poses:
+        rows = read_record(str(run / f"robot-sim-{robot}.csv"))
+        assert any(r[2] or r[3] for r in rows if t0_wall - 0.5 <= r[0] < t0_wall)
+        moving = [r for r in rows if r[0] >= t0_wall and (r[2] or r[3])]
+        assert not moving or moving[-1][0] - t0_wall < 0.1, (robot, moving[-1][0] - t0_wall)
+        drv = json.loads((run / f"irobot-{robot}.json").read_text())
+        assert drv["estop"]["reason"] == "test", drv["estop"]
     assert p.returncode == 130, err[-1500:]
     rep = json.loads((run / "report.json").read_text())
     assert rep["outcome"] == "estop" and rep["interrupted"] is True

@@ -68,7 +68,7 @@ def test_shipped_graphs_declare_every_topic_and_default():
     """One default per parameter: the shipped graphs set only what their schema defaults to
     (a changed default is a change of the schema, not of five files)."""
     for path in (*SHIPPED.values(), DEPLOY / "two-computer.toml",
-                 DEPLOY / "left-turn-two-robots.toml"):
+                 DEPLOY / "left-turn-two-robots.toml", DEPLOY / "left-turn-hil.toml"):
         g = load_graph(path)
         schema = PURSUIT if g.scenario == "pursuit" else LEFT_TURN
         for spec in schema.params:
@@ -181,3 +181,49 @@ def test_the_drivers_parameters_are_in_the_schema(tmp_path):
         bad = {**cfg, "params": {"port": "/dev/null", "model": "create2", key: value}}
         with pytest.raises(ConfigError, match=key):
             check_config("irobot", bad, "c.json")
+
+
+def test_a_hardware_graph_names_its_real_devices(tmp_path):
+    """deploy/left-turn-hil.toml: a robot without a world node is real, its drivers' ports and
+    model are typed node parameters; a simulated one's drivers take its world's ptys."""
+    hil = DEPLOY / "left-turn-hil.toml"
+    g = load_graph(hil)
+    names = {n.name for n in g.nodes}
+    assert "world-evader" in names and "world-pursuer" not in names
+    pursuer = g.node("irobot-pursuer").params
+    assert pursuer["port"] == "/dev/ttyUSB0" and pursuer["model"] == "create2"
+    assert g.node("cricket-pursuer").params["port"] == "/dev/ttyUSB1"
+    assert g.node("irobot-evader").params["port"] is None  # its world's pty
+    text = hil.read_text()
+    for old, new, match in [
+        ('port = "/dev/ttyUSB0"', "", r"nodes\.irobot-pursuer\.port is missing: no world-pursuer"),
+        ('port = "/dev/ttyUSB1"', "", r"nodes\.cricket-pursuer\.port is missing"),
+        ('port = "/dev/ttyUSB0"', "port = 7", "irobot-pursuer.port = 7 is not a string"),
+        ('model = "create2"                # roomba500', 'model = "roomba560"  #',
+         "model = 'roomba560' is not one of create, roomba500, create2"),
+        ('# beacons = [', 'beacons = "1" # [', r"beacons = '1' is not a non-empty list"),
+        ('name = "irobot-evader"\nmachine = "lab"',
+         'name = "irobot-evader"\nmachine = "lab"\nport = "/dev/ttyS0"',
+         r"irobot-evader\.port = '/dev/ttyS0', but robot evader is simulated by world-evader"),
+        ('name = "cricket-evader"\nmachine = "lab"',
+         'name = "cricket-evader"\nmachine = "lab"\nbeacons = ["1"]',
+         r"cricket-evader\.beacons is for a real listener"),
+    ]:
+        with pytest.raises(GraphError, match=match):
+            load_graph(graph_with(tmp_path, old, new, text))
+    # both robots real: no world node at all
+    both = text.split('[[nodes]]\nname = "world-evader"')[0] + "[[nodes]]" + text.split(
+        'outputs = ["world", "event"]\n\n[[nodes]]', 1)[1]
+    both = both.replace('name = "irobot-evader"\nmachine = "lab"',
+                        'name = "irobot-evader"\nmachine = "lab"\nport = "/dev/ttyUSB2"').replace(
+        'name = "cricket-evader"\nmachine = "lab"',
+        'name = "cricket-evader"\nmachine = "lab"\nport = "/dev/ttyUSB3"')
+    g = load_graph(graph_with(tmp_path, "[game]", "[game]", both))
+    assert not any(n.service == "world" for n in g.nodes)
+    assert g.node("cricket-evader").params["port"] == "/dev/ttyUSB3"
+
+
+def test_the_estop_is_an_input_the_operator_produces():
+    """The drivers read `robot/<name>/estop`, which no node writes: `swerve stop` does."""
+    g = load_graph(SHIPPED["left-turn"])
+    assert "robot/evader/estop" in g.node("irobot-evader").inputs

@@ -1,4 +1,6 @@
 import json
+import math
+import threading
 import os
 import signal
 import subprocess
@@ -259,3 +261,58 @@ def test_a_clean_stop_takes_the_guard_along_without_a_stop_of_its_own(tmp_path):
     finally:
         bus.close()
         sim.stop()
+
+
+def test_the_estop_reaches_the_driver_and_holds_against_a_runaway_agent(tmp_path):
+    """The operator's e-stop on the game's `**/estop` (the key `swerve stop` puts), with nobody
+    stopping the robot at its port: the driver itself stops the wheels and refuses the drive
+    commands an agent keeps sending. Judged from the simulator's own record (its 15 ms ticks),
+    not from what the bus says."""
+    from swerve.services.bus import TOPICS
+    from swerve.sim.oi.pty import read_record
+
+    rec = tmp_path / "sim.csv"
+    port = free_port()
+    sim = RobotSim("create2", record=str(rec)).start()
+    bus = Bus("test", "t/robot/robot0", {"mode": "peer", "listen": [f"tcp/127.0.0.1:{port}"]})
+    states = []
+    bus.subscribe("robot", states.append)
+    p = service(tmp_path, sim.port, f"tcp/127.0.0.1:{port}", guard_s=0, watchdog_s=5.0)
+    runaway = threading.Event()
+
+    def agent() -> None:  # drives on regardless, 20 Hz
+        while not runaway.is_set():
+            bus.publish("drive", lambda h: M.DriveCommand(h, 0.3, 0.0))
+            time.sleep(0.05)
+    t = threading.Thread(target=agent, daemon=True)
+    try:
+        assert wait_until(lambda: states and states[-1].mode == "safe", 60)
+        t.start()
+        assert wait_until(lambda: sim.state.v_left == 300, 5)
+        time.sleep(0.5)
+        _, cc, prio, express = TOPICS["estop"]
+        t_estop = time.time()
+        bus.session.put("swerve/t/**/estop", M.encode(M.GameEvent(M.stamp("estop", 1), "end",
+                                                         {"by": "estop", "reason": "test"})),
+              congestion_control=cc, priority=prio, express=express)
+        time.sleep(1.5)  # the agent keeps driving all along
+    finally:
+        runaway.set()
+        p.send_signal(signal.SIGTERM)
+        rc = p.wait(timeout=10)
+        bus.close()
+        sim.stop()
+    assert rc == 0, p.stderr.read()[-2000:]
+    rows = read_record(str(rec))
+    before = [r for r in rows if t_estop - 0.3 <= r[0] < t_estop]
+    assert before and all(r[2] == r[3] == 300 for r in before)  # driving at the e-stop
+    moving = [r for r in rows if r[0] >= t_estop and (r[2] or r[3])]
+    t_stop = (moving[-1][0] - t_estop) if moving else 0.0
+    print(f"e-stop -> wheels at 0 in the simulator's record: {t_stop * 1000:.0f} ms")
+    assert t_stop < 0.1, t_stop  # stopped within 100 ms, and never again moving after it
+    still = [r for r in rows if t_estop + 0.1 <= r[0] <= t_estop + 1.4]
+    assert len(still) > 50 and all(r[1] == 2 for r in still)  # ~15 ms ticks, still in Safe
+    assert math.hypot(still[-1][4] - still[0][4], still[-1][5] - still[0][5]) < 0.5  # mm
+    st = json.loads((tmp_path / "irobot-robot0.json").read_text())
+    assert st["estop"]["reason"] == "test" and st["rejected"]["after_estop"] >= 15
+    assert abs(st["estop"]["at_wall"] - t_estop) < 0.1

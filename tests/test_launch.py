@@ -24,7 +24,7 @@ def test_shipped_graphs_load(name):
 
 def test_left_turn_graph_loads_and_is_checked(tmp_path):
     g = load_graph(DEPLOY / "left-turn-two-robots.toml")
-    assert g.scenario == "left-turn" and len(g.nodes_on("evader-pc")) == 3
+    assert g.scenario == "left-turn" and len(g.nodes_on("evader-pc")) == 4
     assert load_graph(DEPLOY / "left-turn.toml").scenario == "left-turn"
     bad = tmp_path / "g.toml"
     text = (DEPLOY / "left-turn-two-robots.toml").read_text()

@@ -1,6 +1,6 @@
-"""`swerve run --scenario left-turn` end to end: two OI simulators on their own ptys, the real
-driver service on each, the evader's and the pursuer's agents, all separate processes on a
-loopback Zenoh router."""
+"""`swerve run --scenario left-turn` end to end: two OI simulators and two Cricket listener
+simulators on their own ptys, the real OI driver and listener driver services on each, the
+evader's and the pursuer's agents, all separate processes on a loopback Zenoh router."""
 
 import json
 import subprocess
@@ -31,11 +31,23 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
     assert rep["t_fault_s"] == pytest.approx(14.5, abs=3.0)
     assert rep["t_star_s"] > rep["t_fault_s"] and rep["plans_against_pursuer"] > 0
     assert rep["plan_ms"]["n"] > 10 and rep["plan_ms"]["p50"] < 50
+    assert rep["truth_source"] == {"evader": "sim", "pursuer": "sim"}
     for r in ("evader", "pursuer"):
         drv = rep["drivers"][r]
         assert drv["frames"] > 500 and drv["bytes_dropped"] == 0 and drv["bad_checksum"] == 0
         assert drv["faults"] == [] and drv["reconnects"] == 0
         assert rep["ekf_error_m"][r]["p50"] < 0.05
+        # the EKF's ranges came through the listener driver from the simulated listener's
+        # bytes: every reception once, none lost to bad lines
+        li = rep["listeners"][r]
+        assert li["lines"] > 500 and li["bad_lines"] == 0 and li["faults"] == [], li
+        world = json.loads((out / f"world-{r}.json").read_text())
+        assert world["listener"]["lines"] >= li["lines"]  # it printed them
+        agent = json.loads((out / f"lt-{r}.json").read_text())
+        # the EKF uses a reception when the map covers that beacon at the estimate (~80 %)
+        sent = li["receptions_sent"]
+        assert sent <= li["lines"] and 0.6 * sent < agent["ranges_used"] + agent["ekf_rejected"] <= sent
+        assert agent["stale_ranges"] == 0
     assert rep["failed"] == [] and not any(rep["restarts"].values())
     assert (out / "trajectory.png").stat().st_size > 20_000
     tr = np.load(out / "trajectories.npz")

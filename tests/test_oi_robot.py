@@ -472,3 +472,55 @@ def test_guard_process_stops_on_silence_and_on_death_not_on_goodbye():
     p = subprocess.run([sys.executable, "-m", "swerve.hw.oi_guard", "/dev/null", "create2", "-1"],
                        capture_output=True, text=True, timeout=10)
     assert p.returncode == 2 and "TIMEOUT_S" in p.stderr
+
+
+@pytest.mark.parametrize("real", ["create", "roomba500", "create2"])
+def test_identify_names_the_model_on_the_line_whatever_it_was_told(real):
+    """The OI has no model query; what a model answers tells (packets 43-58: Roombas only,
+    Stop 173: Create 2 only). The robot is left stopped in Safe, and a mute line is an error."""
+    told = "create2" if real != "create2" else "create"
+    with RobotSim(real) as sim:
+        r = Robot(sim.port, told, keep_awake_s=None)
+        try:
+            r.start()
+            t = time.monotonic()
+            assert r.identify().value == real
+            assert time.monotonic() - t < 2.0
+            assert r.mode() == "safe" and sim.state.v_left == sim.state.v_right == 0
+        finally:
+            r.close()
+
+
+def test_identify_on_a_mute_line_is_a_link_error():
+    master, slave = os.openpty()  # a port nobody answers on
+    try:
+        r = Robot(os.ttyname(slave), "create2", keep_awake_s=None)
+        try:
+            with pytest.raises(LinkError, match="answers nothing"):
+                r.identify()
+        finally:
+            r.close()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_the_simulator_keeps_its_own_record(tmp_path):
+    from swerve.sim.oi.pty import read_record
+    rec = tmp_path / "sim.csv"
+    with RobotSim("create2", record=str(rec)) as sim:
+        r = Robot(sim.port, "create2", keep_awake_s=None)
+        try:
+            r.start()
+            r.drive_direct(100, 100)
+            time.sleep(0.3)
+            r.stop_motion()
+            time.sleep(0.1)
+        finally:
+            r.close()
+    rows = read_record(str(rec))
+    assert len(rows) > 20  # every 15 ms tick
+    driving = [row for row in rows if row[2] == 100 and row[3] == 100]
+    assert driving and rows[-1][2] == rows[-1][3] == 0 and rows[-1][1] == 1  # Passive
+    assert rows[-1][4] == pytest.approx(sim.state.x_mm, abs=0.01) and rows[-1][4] > 20
+    assert all(b[0] >= a[0] for a, b in zip(rows, rows[1:]))

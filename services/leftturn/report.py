@@ -1,5 +1,6 @@
-"""What the left-turn referee sees and leaves behind: the true poses (from the simulators),
-the agents' estimates and fault broadcasts, the services' final stats (files when local,
+"""What the left-turn referee sees and leaves behind: the true poses (from the simulators; a
+real robot's is its agent's EKF estimate, `truth_source` "ekf"), the agents' estimates and
+fault broadcasts, the services' final stats (files when local,
 `stats` events when they ran on another machine); report.json and trajectories.npz (the
 Fig. 7.10-like trajectory.png is services/leftturn/figures)."""
 
@@ -23,6 +24,7 @@ class Referee:
     """Latest true poses -> outcome, separation; and everything the picture needs."""
 
     l: float
+    sources: dict = field(default_factory=lambda: {r: "sim" for r in ROBOTS})  # robot -> sim|ekf
     truth: dict = field(default_factory=lambda: {r: [] for r in ROBOTS})
     est: dict = field(default_factory=lambda: {r: [] for r in ROBOTS})
     faults: list = field(default_factory=list)
@@ -42,17 +44,22 @@ class Referee:
                 self.log.close()
                 self.log = None
 
+    def _truth(self, m: M.WorldPose) -> None:
+        self.truth[m.robot].append((m.t, m.x1, m.x2, m.x3))
+        if self.log is not None:
+            self.log.write(f"{m.robot},{m.t:.6g},{m.x1:.9g},{m.x2:.9g},{m.x3:.9g}\n")
+
     def on_world(self, m: M.WorldPose) -> None:
-        if m.robot in self.truth:
+        if self.sources.get(m.robot) == "sim":
             with self.lock:
-                self.truth[m.robot].append((m.t, m.x1, m.x2, m.x3))
-                if self.log is not None:
-                    self.log.write(f"{m.robot},{m.t:.6g},{m.x1:.9g},{m.x2:.9g},{m.x3:.9g}\n")
+                self._truth(m)
 
     def on_pose(self, m: M.WorldPose) -> None:
         if m.robot in self.est:
             with self.lock:
                 self.est[m.robot].append((m.t, m.x1, m.x2, m.x3))
+                if self.sources.get(m.robot) == "ekf":  # no simulator: the best there is
+                    self._truth(m)
 
     def on_fault(self, m: M.FaultBroadcast) -> None:
         with self.lock:
@@ -89,8 +96,13 @@ def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: l
                  outcome: str | None, t_end: float | None, min_sep: float,
                  wall_s: float) -> dict:
     ev, pu = ref.stats_of(run_dir, "lt-evader"), ref.stats_of(run_dir, "lt-pursuer")
-    drivers = {}
+    drivers, listeners = {}, {}
     for r in ROBOTS:
+        cr = ref.stats_of(run_dir, f"cricket-{r}")
+        listeners[r] = {k: cr.get(k) for k in ("lines", "bad_lines", "ranges_sent",
+                                                "receptions_sent",
+                                                "empty_periods", "reconnects", "stale",
+                                                "unknown_beacons", "faults")}
         st = ref.stats_of(run_dir, f"irobot-{r}")
         stream = st.get("stream") or {}
         # the driver's counts are its last incarnation's (see restarts); the simulator's count
@@ -103,7 +115,9 @@ def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: l
                       "faults": st.get("faults"), "rejected": st.get("rejected")}
     with ref.lock:
         faults = list(ref.faults)
-        err = {r: _ekf_error(ref.truth[r], ref.est[r]) for r in ROBOTS}
+        # a real robot's "truth" is its estimate: no error to measure
+        err = {r: _ekf_error(ref.truth[r], ref.est[r]) if ref.sources[r] == "sim"
+               else summary([]) for r in ROBOTS}
     first_fault = next((t for who, t, *_ in faults if who == "pursuer"), None)
     return {
         "outcome": outcome,  # success | collision | left_road | timeout | interrupted
@@ -111,13 +125,15 @@ def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: l
         "maneuver_time_s": t_end if outcome == "success" else None,
         "plan_ms": ev.get("plan_ms", summary([])),
         "drivers": drivers,
+        "listeners": listeners,  # the Cricket listener drivers' counts
+        "truth_source": dict(ref.sources),
         "t_fault_s": first_fault,
         "t_star_s": ev.get("t_star"),
         "plans_against_pursuer": ev.get("plans_against_pursuer"),
         "ekf_error_m": err,
         "tick_misses": {"lt-evader": ev.get("tick_misses"), "lt-pursuer": pu.get("tick_misses"),
                         **{f"world-{r}": ref.stats_of(run_dir, f"world-{r}").get("tick_misses")
-                           for r in ROBOTS}},
+                           for r in ROBOTS if ref.sources[r] == "sim"}},
         "stale_ranges": {"lt-evader": ev.get("stale_ranges"), "lt-pursuer": pu.get("stale_ranges")},
         "wall_s": wall_s,
         "restarts": restarts,  # this machine's processes

@@ -1,11 +1,17 @@
-"""The Ch. 7 left turn's hooks for the one launcher (services/launcher): two simulated robots,
-each a `world` node (OI simulator on a pty + Cricket listener), its OI driver (`irobot`) and
-its agent (`lt-evader`, `lt-pursuer`), every one its own supervised process. The launcher of
-the starting machine is the referee: from the simulators' true poses it judges the outcome
+"""The Ch. 7 left turn's hooks for the one launcher (services/launcher): per robot its OI driver
+(`irobot`), its Cricket listener driver (`cricket`) and its agent (`lt-evader`, `lt-pursuer`),
+and for a simulated robot a `world` node (the OI simulator and the listener's simulator, each
+on its own pty, which the two drivers open as they would the hardware) -- every one its own
+supervised process. A robot without a world node is real: its drivers open the graph's
+`port`s, checked before anything starts (services/check_hw: the device exists, answers, and
+is the graph's `model`; the listener prints Cricket lines), else one line naming the device
+and exit 2. The launcher of the starting machine is the referee: from the simulators' true
+poses -- a real robot's is its agent's EKF estimate -- it judges the outcome
 (common/leftturn/road), ends the game and writes the report (services/leftturn/report).
 
 deploy/left-turn.toml is every node on one machine (`swerve run --scenario left-turn`),
-deploy/left-turn-two-robots.toml each robot's nodes on its own computer (Fig. 7.3)."""
+deploy/left-turn-two-robots.toml each robot's nodes on its own computer (Fig. 7.3),
+deploy/left-turn-hil.toml a simulated evader against a real pursuer."""
 
 from __future__ import annotations
 
@@ -18,10 +24,12 @@ import numpy as np
 
 from ...common import messages as M
 from ...common.errors import InvalidParameter
-from ...common.graph import ROBOTS, Node
+from ...common.graph import ROBOTS, Graph, Node
 from ...common.leftturn.params import SEC_7_4
 from ...common.leftturn.road import judge
 from ...sim.cricket import CricketSystem
+from ...sim.cricket_listener import default_ids
+from ..cricket import beacon_map
 from ..hooks import Hooks, Launch, alive_name
 from ..status import StatusLine
 from ..supervisor import EXIT_OK
@@ -51,43 +59,105 @@ def calibrate(run_dir, seed: int) -> str:
     return str(path)
 
 
+def simulated_robots(graph: Graph) -> set:
+    """The robots with a world node (the others are real)."""
+    return {n.robot for n in graph.nodes if n.service == "world"}
+
+
+def preflight(graph: Graph, machine: str, only: str | None = None) -> None:
+    """This machine's real devices (robots without a world node), each checked as
+    `swerve check-hw` does, before anything starts: InvalidParameter (exit 2) naming the node
+    and the device when one is missing, mute, or another model than the graph's."""
+    from ..check_hw import DeviceError, check_listener, check_robot
+
+    simulated = simulated_robots(graph)
+    for n in graph.nodes_on(machine):
+        if only is not None and n.name != only:
+            continue
+        if n.robot in simulated or n.service not in ("irobot", "cricket"):
+            continue
+        port = n.params["port"]
+        try:
+            if n.service == "irobot":
+                check_robot(port, n.params["model"], f"nodes.{n.name}.model")
+            else:
+                check_listener(port, LISTENER_WINDOW_S, first_only=True)
+        except DeviceError as exc:
+            raise InvalidParameter(f"{n.name}: {exc}") from None
+
+
+LISTENER_WINDOW_S = 1.5  # a listener among the beacons prints ~20 lines/s
+
+
 class LeftTurnHooks(Hooks):
     pids_at_start = False
 
     def __init__(self) -> None:
         self.ref: Referee | None = None
+        self.beacons: dict = {}  # robot -> its listener's beacon ids, in the map's order
+        self.simulated: set = set()  # robots with a world node
+
+    def check(self, graph: Graph, machine: str, only: str | None = None) -> None:
+        """The listeners' beacon ids (one per beacon of the distance map, whose rows are the
+        EKF's h_i), then this machine's real devices."""
+        n_beacons = len(CricketSystem().beacons)
+        for n in graph.nodes:
+            if n.service == "cricket":
+                ids = n.params["beacons"] or default_ids(n_beacons)
+                try:
+                    self.beacons[n.robot] = beacon_map(ids)
+                except InvalidParameter as exc:
+                    raise InvalidParameter(f"{graph.source}: nodes.{n.name}: {exc}") from None
+                if len(ids) != n_beacons:
+                    raise InvalidParameter(
+                        f"{graph.source}: nodes.{n.name}.beacons has {len(ids)} ids; the "
+                        f"distance map has {n_beacons} beacons")
+        preflight(graph, machine, only)
 
     def prepare(self, L: Launch) -> None:
         gp = L.graph.params
         L.params = scenario_params(gp["seed"], gp["speedup"], gp["turn_x1"], gp["clearance"])
+        self.simulated = simulated_robots(L.graph)
         L.params["cricket_map"] = calibrate(L.run_dir, L.params["seed"])
-        self.ref = Referee(L.params["l"])
+        self.ref = Referee(L.params["l"], {r: "sim" if r in self.simulated else "ekf"
+                                           for r in ROBOTS})
 
     def node_params(self, L: Launch, node: Node) -> dict:
         p, r = L.params, node.robot
+        model = L.graph.node(f"irobot-{r}").params["model"] if r else None
         if node.service == "world":
-            return {"robot": r, "link": self.link(L, r), "start": p["start"][r],
-                    "seed": p["seed"] * 10 + ROBOTS.index(r), "meas_period": p["meas_period"],
-                    "speedup": p["speedup"], "model": "create2", **node.params}
+            return {**node.params, "robot": r, "link": self.link(L, r, "tty"),
+                    "cricket_link": self.link(L, r, "cricket"),
+                    "record": str(L.run_dir / f"robot-sim-{r}.csv"), "start": p["start"][r],
+                    "seed": p["seed"] * 10 + ROBOTS.index(r), "speedup": p["speedup"],
+                    "model": model}
         if node.service == "irobot":
-            return {"robot": r, "port": self.link(L, r),
+            return {"robot": r,
                     # commands come every dT / speedup; the watchdog must outlast a late one
                     "watchdog_s": max(0.5, 3 * p["dT"] / p["speedup"]),
-                    **{k: v for k, v in node.params.items() if v is not None}}
+                    **{k: v for k, v in node.params.items() if v is not None},
+                    "port": node.params["port"] or self.link(L, r, "tty")}
+        if node.service == "cricket":
+            return {**node.params, "robot": r,
+                    "port": node.params["port"] or self.link(L, r, "cricket"),
+                    "beacons": self.beacons[r], "speedup": p["speedup"]}
         return {**p, **node.params}
 
     @staticmethod
-    def link(L: Launch, robot: str):
-        return str(L.run_dir / f"{robot}.tty")  # a world and its robot's driver share a machine
+    def link(L: Launch, robot: str, what: str) -> str:
+        """A world's ptys (`tty`: the robot, `cricket`: its listener); a world and its robot's
+        drivers share a machine."""
+        return str(L.run_dir / f"{robot}.{what}")
 
     def start(self, L: Launch) -> bool:
         """The simulators first (the drivers open their ptys), then the drivers and agents."""
         worlds = [n for n in L.local if n.service == "world"]
-        for n in worlds:
-            if os.path.lexists(self.link(L, n.robot)):
-                os.unlink(self.link(L, n.robot))  # a previous run's: its pty is gone
+        links = [self.link(L, n.robot, w) for n in worlds for w in ("tty", "cricket")]
+        for link in links:
+            if os.path.lexists(link):
+                os.unlink(link)  # a previous run's: its pty is gone
         L.start(worlds, lambda n: self.node_params(L, n))
-        while not all(os.path.exists(self.link(L, n.robot)) for n in worlds):
+        while not all(os.path.exists(link) for link in links):
             L.poll()
             if L.stop.is_set() or time.monotonic() > L.deadline or L.sup.failed:
                 print("swerve: error: robot simulators did not start", file=sys.stderr)

@@ -2,6 +2,10 @@
 it would the robot's (or the stable symlink `link`, which survives a simulated port close and
 reopen), served by a thread that feeds the host's bytes to the OI device (sim/oi/device) as
 they arrive, ticks it every 15 ms of wall-clock time, and writes out what it says.
+
+With `record`, the simulator keeps its own record of the robot (RECORD_HEADER: wall-clock time,
+OI mode, wheel speeds, pose after every 15 ms tick, flushed every RECORD_FLUSH_S), so a test
+can judge what the robot did from the robot's side, not from what the bus says about it.
 """
 
 from __future__ import annotations
@@ -51,13 +55,39 @@ class PtyEndpoint:
             os.unlink(self.link)
 
 
+RECORD_HEADER = "t_wall,mode,v_left_mm_s,v_right_mm_s,x_mm,y_mm,theta\n"
+RECORD_FLUSH_S = 0.1
+
+
+def read_record(path: str) -> list[tuple[float, ...]]:
+    """The rows of a simulator record (complete lines only: a killed simulator may leave half
+    of one)."""
+    rows = []
+    with open(path) as f:
+        next(f, None)
+        for line in f:
+            parts = line.strip().split(",")
+            if len(parts) == 7:
+                try:
+                    rows.append(tuple(float(v) for v in parts))
+                except ValueError:
+                    pass
+    return rows
+
+
 class RobotSim:
     """An OI device served on its own pty: `start()` runs the 15 ms loop in a thread.
-    The device (`.device`) holds the state, the counters and the fault injection."""
+    The device (`.device`) holds the state, the counters and the fault injection;
+    `record` a CSV path for the simulator's own record (RECORD_HEADER)."""
 
     def __init__(self, model: Model | str = Model.CREATE2, link: str | None = None,
-                 power_on_mode: int = 0, baud: int | None = None) -> None:
+                 power_on_mode: int = 0, baud: int | None = None,
+                 record: str | None = None) -> None:
         self.device = OIDevice(model, power_on_mode, baud)
+        self._record = open(record, "w") if record else None
+        self._flushed = 0.0
+        if self._record:
+            self._record.write(RECORD_HEADER)
         self.endpoint = PtyEndpoint(link)
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
@@ -108,6 +138,9 @@ class RobotSim:
         if self._thread:
             self._thread.join(timeout=2.0)
         self.endpoint.remove()
+        if self._record:
+            self._record.close()
+            self._record = None
 
     def __enter__(self) -> "RobotSim":
         return self.start()
@@ -148,11 +181,23 @@ class RobotSim:
             dev.tick(now - last, now)
             last = now
             k += 1
+            if self._record:
+                self._write_record(time.time())
             late = int((time.monotonic() - t0) / TICK_S) - k
             if late > 0:
                 dev.counters["tick_misses"] += late
                 k += late
             self._flush()
+
+    def _write_record(self, t_wall: float) -> None:
+        with self.device.lock:
+            s = self.device.state
+            row = (f"{t_wall:.4f},{s.mode},{s.v_left:g},{s.v_right:g},{s.x_mm:.2f},"
+                   f"{s.y_mm:.2f},{s.theta:.5f}\n")
+        self._record.write(row)
+        if t_wall - self._flushed >= RECORD_FLUSH_S:
+            self._record.flush()
+            self._flushed = t_wall
 
     def _flush(self) -> None:
         with self._port_lock:

@@ -1,5 +1,5 @@
 """The left turn in real time (`swerve run --scenario left-turn`) N times: outcome, separation,
-plan time, the agents' tick jitter and misses, and the drive-command latency from the evader's
+plan time, the EKF error and the ranges it used, the agents' tick jitter and misses, and the drive-command latency from the evader's
 agent to its OI driver over the bus. `bench_leftturn.py [RUNS] [SPEEDUP] [CLEARANCE]` (default
 3 runs at speedup 8 and the run's 0.25 m clearance, turn points from seeds 1..RUNS). Writes
 tests/bench/out/leftturn.json.
@@ -31,6 +31,7 @@ def main() -> int:
             code, run_dir = run(g, out=tmp, headless=True, ready_timeout=120.0)
             rep = json.loads((run_dir / "report.json").read_text())
             ev = read_stats(run_dir, "lt-evader")
+            pu = read_stats(run_dir, "lt-pursuer")
             drv = read_stats(run_dir, "irobot-evader")
         lat = drv.get("latency_ms", {}).get("drive", {})
         row = {"seed": seed, "exit": code, "turn_x1": rep["params"]["turn_x1"],
@@ -39,6 +40,9 @@ def main() -> int:
                "tick_jitter_ms_p99": ev.get("tick_jitter_ms", {}).get("p99"),
                "tick_misses": rep["tick_misses"], "stale_ranges": rep["stale_ranges"],
                "drive_latency_ms_p50": lat.get("p50"), "drive_latency_ms_p99": lat.get("p99"),
+               "ekf_error_m_p50": {r: rep["ekf_error_m"][r]["p50"] for r in rep["ekf_error_m"]},
+               "ekf_error_m_p99": {r: rep["ekf_error_m"][r]["p99"] for r in rep["ekf_error_m"]},
+               "ranges_used": {"evader": ev.get("ranges_used"), "pursuer": pu.get("ranges_used")},
                "wall_s": rep["wall_s"]}
         rows.append(row)
         print(f"seed {seed}: turn {row['turn_x1']:.2f} m -> {row['outcome']:9s} "
@@ -46,6 +50,10 @@ def main() -> int:
               f"max {row['plan_ms_max']:.2f}  tick p99 {row['tick_jitter_ms_p99']:.3f} ms  "
               f"drive latency p50 {row['drive_latency_ms_p50']:.2f} p99 "
               f"{row['drive_latency_ms_p99']:.2f} ms  misses {sum(row['tick_misses'].values())}"
+              f"  ekf p50 e/p {row['ekf_error_m_p50']['evader']:.3f}/"
+              f"{row['ekf_error_m_p50']['pursuer']:.3f} m  ranges used "
+              f"{row['ranges_used']['evader']}/{row['ranges_used']['pursuer']}  stale "
+              f"{sum(v or 0 for v in row['stale_ranges'].values())}"
               f"  wall {row['wall_s']:.1f} s", flush=True)
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "leftturn.json").write_text(json.dumps({"speedup": speedup, "clearance": clearance,
