@@ -308,7 +308,10 @@ def test_the_estop_reaches_the_driver_and_holds_against_a_runaway_agent(tmp_path
     assert before and all(r[2] == r[3] == 300 for r in before)  # driving at the e-stop
     moving = [r for r in rows if r[0] >= t_estop and (r[2] or r[3])]
     t_stop = (moving[-1][0] - t_estop) if moving else 0.0
-    print(f"e-stop -> wheels at 0 in the simulator's record: {t_stop * 1000:.0f} ms")
+    first_zero = next(r[0] for r in rows if r[0] >= t_estop and not (r[2] or r[3]))
+    print(f"e-stop -> the simulator's first tick with the wheels at 0: "
+          f"{(first_zero - t_estop) * 1000:.0f} ms (last moving tick after it: "
+          f"{t_stop * 1000:.0f} ms)")
     assert t_stop < 0.1, t_stop  # stopped within 100 ms, and never again moving after it
     still = [r for r in rows if t_estop + 0.1 <= r[0] <= t_estop + 1.4]
     assert len(still) > 50 and all(r[1] == 2 for r in still)  # ~15 ms ticks, still in Safe
