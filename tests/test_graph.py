@@ -40,6 +40,9 @@ def graph_with(tmp_path, old, new, base=TWO):
     ("time_limit = 60.0", "time_limit = 1e9", "out of range"),
     ("update_pause = 0.0", "update_pause = -1.0", r"nodes\.control-update\.update_pause = -1\.0"),
     ("ve = 1.0", "ve = 2.5", "ve = 2.5 must be below vp = 2"),
+    ("update_pause = 0.0", "update_pause = 0.0\nve_hat_max = 2.0",
+     r"nodes\.control-update\.ve_hat_max = 2 must be below vp = 2"),
+    ("update_pause = 0.0", "update_pause = 0.0\nve_hat_max = 0.0", r"ve_hat_max = 0\.0 is out of range"),
     # topics: an undeclared one, a missing one, an input nobody produces
     ('outputs = ["estimate", "u"]', 'outputs = ["estimate", "u", "partition"]',
      r"nodes\.pursuer\.outputs has undeclared topic 'partition'"),
