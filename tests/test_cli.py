@@ -1,4 +1,6 @@
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -62,7 +64,10 @@ def test_a_service_without_its_router_is_one_line_exit_2(tmp_path):
     cfg.write_text(json.dumps({"game": "g", "out": str(tmp_path), "params": params,
                                "bus": {"mode": "client",
                                        "connect": [f"tcp/127.0.0.1:{port}"]}}))
-    p = run("service", "plant", "--config", str(cfg))
+    # a process of its own: a Zenoh runtime started in the pytest process would stay there
+    # and a later fork of it (the ttc workers) can deadlock on its locks
+    p = subprocess.run([sys.executable, "-m", "swerve", "service", "plant", "--config",
+                        str(cfg)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and f"tcp/127.0.0.1:{port}" in lines[0], p.stderr
