@@ -22,6 +22,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# every case is a real process (forked): the e2e tier (`make test` runs it; ~20 s); the fast
+# tier checks the same one-line rule in-process (tests/test_cli*.py, test_graph, test_games_*)
+pytestmark = pytest.mark.e2e
+
 HERE = Path(__file__).resolve().parent
 TIMEOUT_S = 8.0  # a refusal takes well under a second; this bounds today's non-refusals
 

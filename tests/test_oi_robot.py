@@ -153,6 +153,7 @@ def test_close_leaves_robot_stopped_in_passive():
     sim.stop()
 
 
+@pytest.mark.e2e  # a process of its own
 def test_robot_sim_cli_prints_port_and_stops_on_sigterm():
     p = subprocess.Popen([sys.executable, "-m", "swerve.services.cli", "robot-sim", "--model",
                           "roomba500", "--print-port"], stdout=subprocess.PIPE, text=True)
@@ -436,6 +437,7 @@ def test_frames_that_pass_the_checksum_but_cannot_be_true_are_rejected(what):
         sim.stop()
 
 
+@pytest.mark.e2e  # a process of its own
 def test_guard_process_stops_on_silence_and_on_death_not_on_goodbye():
     sim = RobotSim("create2").start()
     dead = leave_driving(sim.port, 200)
