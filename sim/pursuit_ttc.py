@@ -440,6 +440,17 @@ def _play_chunk(job: tuple[tuple[int, ...], tuple[str, ...]]) -> list[tuple[int,
     return [(k, res[k]) for k in ks]
 
 
+def _single_threaded() -> bool:
+    """Only this thread in the process (native threads too: /proc/self/task on Linux)."""
+    import os
+    import threading
+
+    try:
+        return len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return threading.active_count() == 1
+
+
 def chunk_size(games: int, workers: int) -> int:
     """Games per lockstep batch: large enough that a tick's kernel calls serve many lanes, small
     enough for progress, Ctrl-C and an even load over the workers (<= 50; about 4 per worker)."""
@@ -447,12 +458,14 @@ def chunk_size(games: int, workers: int) -> int:
 
 
 def run_games(p: TTCParams, vf: ValueFunction, games: int, cases: tuple[str, ...],
-              workers: int = 1, on_start=None, chunk: int | None = None):
+              workers: int = 1, on_start=None, chunk: int | None = None,
+              context: str | None = None):
     """Play games 0..games-1 in every case; yields (k, {case: ttc}) as they finish (any order;
     each game's result depends only on (seed, k), not on the worker, the chunk or the order). A
     generator: the caller may stop early (Ctrl-C) and keep what it has. Games run in lockstep
     chunks (Batch). `on_start` runs first in each worker process (the CLI makes workers ignore
-    SIGINT: the parent handles Ctrl-C)."""
+    SIGINT: the parent handles Ctrl-C). context: the multiprocessing start method (default:
+    fork from a single-threaded process, else spawn)."""
     size = chunk_size(games, workers) if chunk is None else max(1, int(chunk))
     jobs = [(tuple(range(a, min(games, a + size))), cases) for a in range(0, games, size)]
     if workers <= 1:
@@ -462,10 +475,14 @@ def run_games(p: TTCParams, vf: ValueFunction, games: int, cases: tuple[str, ...
         return
     import multiprocessing as mp
 
-    _init_worker(p, vf)  # in the parent: the workers fork with P0, p_true and the kernels
-    assert _BATCH is not None
-    _BATCH.warm()
-    ctx = mp.get_context("fork")
+    # a fork copies the locks other threads hold (a library's native threads, tqdm's monitor):
+    # fork only from a single-threaded process, else spawn
+    method = context or ("fork" if _single_threaded() else "spawn")
+    if method == "fork":
+        _init_worker(p, vf)  # in the parent: the workers fork with P0, p_true and the kernels
+        assert _BATCH is not None
+        _BATCH.warm()
+    ctx = mp.get_context(method)
     pool = ctx.Pool(workers, initializer=_init_worker, initargs=(p, vf, on_start))
     try:
         for res in pool.imap_unordered(_play_chunk, jobs, chunksize=1):

@@ -123,6 +123,16 @@ def test_the_batch_plays_the_services_code_path(run50, vf):
 
 
 @pytest.mark.slow
+def test_spawned_workers_play_the_same_games(run50, vf):
+    """From a process with other threads the workers are spawned, not forked (a fork copies
+    locks those threads hold: a forked worker hung in the full suite); same games either way."""
+    out, _ = run50
+    d = np.load(out / "ttc.npz")
+    got = dict(T.run_games(_params(), vf, 6, ("i", "iii"), workers=2, chunk=3, context="spawn"))
+    assert got == {k: {c: d[f"ttc_{c}"][k] for c in ("i", "iii")} for k in range(6)}
+
+
+@pytest.mark.slow
 def test_the_batch_plays_the_services_code_path_at_full_size(tmp_path):
     """As above at the run's own sizes (grid 51, V* grid 101, t_max 60, latency model) on 12
     games x 4 cases, with the service's update path (a PartitionUpdater per game on the rounded
