@@ -248,8 +248,9 @@ class Player:
 
 class Batch:
     """Many games of every case in lockstep as arrays (issue 11's fast path): one tick of all
-    lanes (game, case) is four numba calls (sim/pursuit_ttc_kernels: the capture check, the evader's Eq. 6.20 and
-    case i's Eq. 5.3 from one candidate table, the switched law, the plant's RK4) plus, for the
+    lanes (game, case) is four numba calls (sim/pursuit_ttc_kernels: the capture check, the
+    evader's Eq. 6.20 and case i's Eq. 5.3 from one candidate table, the switched law, the
+    plant's RK4) plus, for the
     lanes of cases ii/iii, the services' own SpeedEstimator (filterpy) and the partition memo in
     Python. The kernels repeat the services' arithmetic operation for operation, so each lane is
     the game Player.play computes (bit for bit; tests/test_ttc.py checks it on a sample).
