@@ -11,6 +11,7 @@ from helpers import wait_until
 
 from swerve.common.graph import GraphError
 from swerve.services.graph_loader import load_graph
+from swerve.services.report_json import tidy
 from swerve.services.supervisor import free_port
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
@@ -124,7 +125,8 @@ def test_two_machines_play_the_game_and_the_starting_one_reports(tmp_path):
     rep = json.loads((tmp_path / "sim-host" / "report.json").read_text())
     assert RUN_KEYS <= set(rep), RUN_KEYS - set(rep)
     assert rep["captured"] is True and rep["exit_code"] == 0
-    assert rep["update_ms"] == cu["update_ms"]  # from update-host, by stats event
+    # from update-host, by stats event (report.json is rounded, the node's own file is not)
+    assert rep["update_ms"] == tidy(cu)["update_ms"]
     assert rep["restarts"]["control-update"] == 0 and rep["missing_stats"] == []
     assert rep["machines"]["update-host"]["graph_hash"] == rep["machines"]["sim-host"][
         "graph_hash"]
