@@ -257,8 +257,14 @@ SCHEMAS = {"pursuit": PURSUIT, "left-turn": LEFT_TURN}
 
 @dataclass(frozen=True)
 class Machine:
+    """A machine: its router's endpoints and, optionally, a user's Zenoh JSON5 file merged
+    under the router's generated config (the keys Swerve sets win: services/bus.SWERVE_KEYS,
+    and with --secure TLS_KEYS and access_control); a relative path is from the graph's folder
+    (services/graph_loader resolves it and has Zenoh read it at load)."""
+
     listen: tuple
     connect: tuple
+    zenoh_config: str | None = None
 
 
 @dataclass(frozen=True)
@@ -296,7 +302,7 @@ class Graph:
 
 TOP_KEYS = ("game", "machines", "nodes")
 GAME_KEYS = ("id", "start_on", "scenario", "params")
-MACHINE_KEYS = ("listen", "connect")
+MACHINE_KEYS = ("listen", "connect", "zenoh_config")
 NODE_KEYS = ("name", "machine", "inputs", "outputs")
 
 
@@ -393,9 +399,13 @@ def validate(raw: dict, source: str, overrides: dict | None = None,
     for name, m in _table(raw["machines"], "[machines]", source).items():
         m = _table(m, f"[machines.{name}]", source)
         _unknown(m, MACHINE_KEYS, f"machines.{name}.", source)
+        zc = m.get("zenoh_config")
+        if zc is not None and (not isinstance(zc, str) or not zc):
+            raise GraphError(f"{source}: machines.{name}.zenoh_config = {zc!r} is not a file "
+                             f"name (a Zenoh JSON5 file)")
         machines[name] = Machine(_strings(m.get("listen", []), f"machines.{name}.listen", source),
                                  _strings(m.get("connect", []), f"machines.{name}.connect",
-                                          source))
+                                          source), zc)
         for key in ("listen", "connect"):
             for e in getattr(machines[name], key):
                 try:

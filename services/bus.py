@@ -8,6 +8,7 @@ import logging
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import zenoh
 
@@ -33,25 +34,76 @@ TOPICS = {
     "ranges": (M.BeaconRanges, zenoh.CongestionControl.DROP, zenoh.Priority.REAL_TIME, True),
     "pose": (M.WorldPose, zenoh.CongestionControl.DROP, zenoh.Priority.DATA_HIGH, True),
     "world": (M.WorldPose, zenoh.CongestionControl.DROP, zenoh.Priority.DATA_HIGH, True),
+    # a service's final counts, on its own key `<scope>/stats/<name>` (the access control
+    # grants each node its own stats key, not `event`: publish_stats, watch_stats)
+    "stats": (M.GameEvent, zenoh.CongestionControl.BLOCK, zenoh.Priority.INTERACTIVE_HIGH, True),
     # a fault must arrive: it is what starts the evasion
     "fault": (M.FaultBroadcast, zenoh.CongestionControl.BLOCK, zenoh.Priority.INTERACTIVE_HIGH,
               True),
 }
 
 
-def session_config(mode: str = "peer", listen: list[str] | None = None,
-                   connect: list[str] | None = None, multicast: bool = False,
-                   lease_ms: int = 1000) -> zenoh.Config:
-    cfg = {
-        "mode": mode,
-        "listen": {"endpoints": listen or []},
-        "connect": {"endpoints": connect or []},
-        "scouting": {"multicast": {"enabled": multicast}, "gossip": {"enabled": True}},
-        "transport": {"shared_memory": {"enabled": False}},
-    }
-    c = zenoh.Config.from_json5(json.dumps(cfg))
-    c.insert_json5("transport/link/tx/lease", str(lease_ms))
+# The Zenoh keys Swerve sets itself: they win over a user's JSON5 file (a machine's
+# `zenoh_config` in the launch graph); every other key of that file is kept.
+SWERVE_KEYS = ("mode", "listen/endpoints", "connect/endpoints", "scouting/multicast/enabled",
+               "scouting/gossip/enabled", "transport/shared_memory/enabled",
+               "transport/link/tx/lease")
+TLS_KEYS = tuple(f"transport/link/tls/{k}" for k in (
+    "root_ca_certificate", "enable_mtls", "connect_private_key", "connect_certificate",
+    "listen_private_key", "listen_certificate", "verify_name_on_connect"))
+
+
+class ZenohConfigError(SwerveError, ValueError):
+    """A user's Zenoh JSON5 file that Zenoh cannot read."""
+
+
+def user_config(path: str | Path) -> zenoh.Config:
+    """A user's Zenoh JSON5 file as Zenoh reads it (it refuses unknown keys), or one line."""
+    if not Path(path).is_file():
+        raise ZenohConfigError(f"no such Zenoh config file: {path}")
+    try:
+        return zenoh.Config.from_file(str(path))
+    except Exception as exc:  # zenoh's ZError: a JSON5 syntax error, an unknown key, ...
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ZenohConfigError(f"Zenoh config {path}: {first}") from None
+
+
+def tls_settings(folder: str | Path, identity: str, listen: bool) -> dict:
+    """Mutual-TLS settings for `identity`'s credentials in `folder` (services/certs): the CA,
+    its certificate on the connect side and, for a router, on the listen side too."""
+    d = Path(folder).resolve()
+    cert, key = str(d / f"{identity}.pem"), str(d / f"{identity}.key")
+    out = {"root_ca_certificate": str(d / "ca.pem"), "enable_mtls": True,
+           "connect_private_key": key, "connect_certificate": cert,
+           "verify_name_on_connect": True}
+    if listen:
+        out.update(listen_private_key=key, listen_certificate=cert)
+    return out
+
+
+def make_config(mode: str = "peer", listen: list[str] | None = None,
+                connect: list[str] | None = None, multicast: bool = False,
+                lease_ms: int = 1000, tls: dict | None = None,
+                access_control: dict | None = None,
+                user_file: str | Path | None = None) -> zenoh.Config:
+    """Every Zenoh session's config: the user's file (if any) underneath, then the keys
+    Swerve sets (SWERVE_KEYS; with `tls` = {"dir", "identity"} also TLS_KEYS, with
+    `access_control` that section) inserted over it."""
+    c = user_config(user_file) if user_file else zenoh.Config()
+    sets = {"mode": mode, "listen/endpoints": listen or [], "connect/endpoints": connect or [],
+            "scouting/multicast/enabled": multicast, "scouting/gossip/enabled": True,
+            "transport/shared_memory/enabled": False, "transport/link/tx/lease": lease_ms}
+    if tls is not None:
+        sets.update({f"transport/link/tls/{k}": v for k, v in tls_settings(
+            tls["dir"], tls["identity"], listen=bool(listen)).items()})
+    if access_control is not None:
+        sets["access_control"] = access_control
+    for key, value in sets.items():
+        c.insert_json5(key, json.dumps(value))
     return c
+
+
+session_config = make_config  # the name the services and tests have used
 
 
 class BusError(SwerveError, ConnectionError):
@@ -141,10 +193,41 @@ class Bus:
 
     def publish_stats(self, name: str, stats: dict) -> None:
         """A service's final stats as a `stats` event (what a launcher on another machine
-        reports); JSON-clean so numpy numbers travel as plain ones."""
+        reports) on this service's own key `stats/<its bus name>` (always allowed: no graph
+        declares it); JSON-clean so numpy numbers travel as plain ones."""
         clean = json.loads(json.dumps(stats, default=float))
-        self.publish("event", lambda h: M.GameEvent(h, "stats", {"name": name, "stats": clean}))
+        topic = f"stats/{self.name}"
+        _, cc, prio, express = TOPICS["stats"]
+        pub = self._pubs.get(topic)
+        if pub is None:
+            pub = self._pubs[topic] = self.session.declare_publisher(
+                self.key(topic), congestion_control=cc, priority=prio, express=express)
+        seq = self._seq.get(topic, 0) + 1
+        self._seq[topic] = seq
+        pub.put(M.encode(M.GameEvent(M.stamp(self.name, seq), "stats",
+                                     {"name": name, "stats": clean})))
+        self.stats.setdefault("stats", TopicStats()).sent += 1
         time.sleep(0.05)  # let it leave before the session closes
+
+    def watch_stats(self, on_msg) -> None:
+        """on_msg(GameEvent "stats") for every service of the game, scoped ones included."""
+        st = self.stats.setdefault("stats", TopicStats())
+
+        def cb(sample: zenoh.Sample) -> None:
+            try:
+                msg = M.decode(sample.payload.to_bytes(), M.GameEvent)
+            except MessageError as exc:
+                with self._lock:
+                    st.rejected += 1
+                log.warning("%s: rejected a message on %s: %s", self.name, sample.key_expr, exc)
+                return
+            with self._lock:
+                st.received += 1
+            try:
+                on_msg(msg)
+            except Exception:
+                log.exception("%s: stats handler failed", self.name)
+        self._subs.append(self.session.declare_subscriber(self.key("**/stats/*"), cb))
 
     def subscribe(self, topic: str, on_msg) -> None:
         """on_msg(msg) runs on Zenoh's callback thread; keep it short."""

@@ -160,6 +160,8 @@ def _build() -> argparse.ArgumentParser:
                      "(default: a new runs/<stamp>)")
     run.add_argument("--time-limit", type=float,
                      help=f"pursuit: game length bound in s ({_d('time_limit')})")
+    run.add_argument("--secure", type=Path, metavar="DIR",
+                     help="mutual TLS + the graph's access control (DIR: swerve certs)")
     run.add_argument("--update-pause", type=float, help="pursuit: seconds between control "
                      "updates (default: the graph's, 0 = on every new estimate; the seed's is 0.1)")
     run.add_argument("--scenario", choices=("pursuit", "left-turn"),
@@ -200,6 +202,8 @@ def _build() -> argparse.ArgumentParser:
                     help="give up (exit 4) after waiting this long for the peers (s)")
     la.add_argument("--node", help="start this one node of the machine alone (joins the "
                     "machine's router if one runs)")
+    la.add_argument("--secure", type=Path, metavar="DIR",
+                    help="mutual TLS + the graph's access control (DIR: swerve certs)")
     svc = sub.add_parser("service", help="run one service process",
                          description="One node of a game as a process (the launcher starts "
                          "these; run by hand for a node on a machine of its own).")
@@ -231,6 +235,8 @@ def _build() -> argparse.ArgumentParser:
                     "or --game)")
     st.add_argument("--game", help="only this game id")
     st.add_argument("--reason", default="operator", help="recorded in the report")
+    st.add_argument("--secure", type=Path, metavar="DIR",
+                    help="a secure game: the operator's credentials in DIR (swerve certs)")
     plot = sub.add_parser("plot", help="draw a .npz written by `swerve solve`")
     plot.add_argument("file", type=Path, help="the .npz (V or partition labels)")
     plot.add_argument("--out", type=Path, required=True, help="the .png to write")
@@ -392,7 +398,8 @@ def _run(args) -> int:
         node_overrides = {"control-update": {"update_pause": args.update_pause}}
     g = load_graph(path, overrides, node_overrides)
     code, run_dir = run(g, args.out, args.headless,
-                        ready_timeout=120.0 if scenario == "left-turn" else 300.0)
+                        ready_timeout=120.0 if scenario == "left-turn" else 300.0,
+                        secure=args.secure)
     line = outcome_line(run_dir, scenario)
     if line:  # else not started; the reason is already on stderr
         print(line)
@@ -409,7 +416,8 @@ def _only_for(args, scenario: str, names: tuple) -> None:
 # Subcommands that parse their own arguments; each module's dispatch(argv) returns None for a
 # command that is not its own: experiment static-game|nash|fuzzy (Ch. 2.2-4), experiment
 # time-to-capture (Sec. 6.5.2), experiment sensors (Ch. 8), cricket-sim and check-hw (Ch. 7).
-SUBCOMMAND_MODULES = ("experiments_early", "experiment_ttc", "experiment_sensors", "hw_tools")
+SUBCOMMAND_MODULES = ("experiments_early", "experiment_ttc", "experiment_sensors", "hw_tools",
+                      "certs")
 
 
 def _log_level(argv: list[str]) -> list[str]:
@@ -497,7 +505,7 @@ def _main(argv: list[str]) -> int:
                                  f"(0, 86400] s")
             g = load_graph(find_graph(args.graph))
             return launch(g, args.machine, args.out, ready_timeout=args.ready_timeout,
-                          node=args.node)[0]
+                          node=args.node, secure=args.secure)[0]
         elif args.cmd == "service":
             from .service import run_service
             if args.config is None:
@@ -522,7 +530,7 @@ def _main(argv: list[str]) -> int:
             return run_service(args.name, str(args.config))
         elif args.cmd == "stop":
             from .estop import NoGame, send, target
-            bus_cfg, game = target(args.run, args.connect, args.game)
+            bus_cfg, game = target(args.run, args.connect, args.game, args.secure)
             try:
                 res = send(bus_cfg, game, args.reason)
             except NoGame as exc:

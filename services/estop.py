@@ -27,8 +27,11 @@ class NoGame(SwerveError, RuntimeError):
     """Nothing of the game answered: exit 4 (peers never ready)."""
 
 
-def target(run: Path | None, connect: str | None, game: str | None) -> tuple[dict, str]:
-    """(bus config, game key part) of `swerve stop`'s arguments, checked before any session."""
+def target(run: Path | None, connect: str | None, game: str | None,
+           secure: Path | None = None) -> tuple[dict, str]:
+    """(bus config, game key part) of `swerve stop`'s arguments, checked before any session.
+    A secure game is joined as the `operator` (its access control lets it put the e-stop):
+    with --run from the folder bus.json names, with --connect from --secure DIR."""
     if (run is None) == (connect is None):
         raise StopError("give exactly one of --run DIR and --connect ENDPOINT")
     if run is not None:
@@ -40,9 +43,28 @@ def target(run: Path | None, connect: str | None, game: str | None) -> tuple[dic
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise StopError(f"--run {run}: no readable bus.json ({type(exc).__name__}); "
                             f"is it a `swerve run` folder?") from None
+        if secure is not None:
+            cfg["tls"] = {"dir": str(secure.resolve())}
+        if "tls" in cfg:
+            cfg["tls"] = {**cfg["tls"], "identity": "operator"}
+            _check_credentials(Path(cfg["tls"]["dir"]))
         return cfg, game or gid
     check_endpoint(connect, "--connect")
-    return {"mode": "client", "connect": [connect]}, game or "*"
+    cfg = {"mode": "client", "connect": [connect]}
+    if connect.startswith("tls/") and secure is None:
+        raise StopError(f"--connect {connect} is a tls/ endpoint: give --secure DIR")
+    if secure is not None:
+        if game is None:  # the operator may ask only its own game's liveliness
+            raise StopError("--secure with --connect needs --game ID")
+        _check_credentials(secure)
+        cfg["tls"] = {"dir": str(secure.resolve()), "identity": "operator"}
+    return cfg, game or "*"
+
+
+def _check_credentials(folder: Path) -> None:
+    for f in ("ca.pem", "operator.pem", "operator.key"):
+        if not (folder / f).is_file():
+            raise StopError(f"--secure {folder}: lacks {f} (swerve certs makes it)")
 
 
 def send(bus_cfg: dict, game: str, reason: str, wait_s: float = 2.0) -> dict:

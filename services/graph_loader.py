@@ -44,13 +44,32 @@ def load_graph(path: str | Path, overrides: dict | None = None,
         raw = tomllib.loads(text)
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise GraphError(f"cannot read launch graph {path}: {exc}") from None
-    return validate(raw, str(path), overrides, node_overrides)
+    g = validate(raw, str(path), overrides, node_overrides)
+    return replace(g, machines={name: _user_zenoh(m, Path(path), name)
+                                for name, m in g.machines.items()})
 
 
-def on_this_machine(g: Graph, port: int, game_id: str | None = None) -> Graph:
+def _user_zenoh(m: Machine, graph: Path, name: str) -> Machine:
+    """A machine's `zenoh_config`, resolved from the graph's folder and read by Zenoh now (a
+    missing or bad file is one line at load, not a router that fails later)."""
+    if m.zenoh_config is None:
+        return m
+    from .bus import ZenohConfigError, user_config
+    f = (graph.parent / Path(m.zenoh_config).expanduser()).resolve()
+    try:
+        user_config(f)
+    except ZenohConfigError as exc:
+        raise GraphError(f"{graph}: machines.{name}.zenoh_config: {exc}") from None
+    return replace(m, zenoh_config=str(f))
+
+
+def on_this_machine(g: Graph, port: int, game_id: str | None = None,
+                    proto: str = "tcp") -> Graph:
     """The graph as `swerve run` plays it: one machine (the start machine, listening on
-    loopback:`port`) runs every node, under a fresh game id so concurrent runs never meet."""
+    loopback:`port`, `proto` tls for a secure run) runs every node, under a fresh game id so
+    concurrent runs never meet; the machine keeps its `zenoh_config`."""
     here = g.start_on
     return replace(g, game=game_id or f"{g.game}{os.getpid()}",
-                   machines={here: Machine((f"tcp/127.0.0.1:{port}",), ())},
+                   machines={here: Machine((f"{proto}/127.0.0.1:{port}",), (),
+                                           g.machines[here].zenoh_config)},
                    nodes=tuple(replace(n, machine=here) for n in g.nodes))

@@ -99,8 +99,10 @@ class Launch:
 
     def proc(self, node: Node, params: dict) -> Proc:
         """The supervised process of a node, its config holding its declared topics."""
-        bus = {**self.bus_cfg, "declared": {"game": self.graph.game, "inputs": list(node.inputs),
-                                            "outputs": list(node.outputs)}}
+        from .security import as_identity  # secure: the node's own credentials
+        bus = {**as_identity(self.bus_cfg, node.name),
+               "declared": {"game": self.graph.game, "inputs": list(node.inputs),
+                            "outputs": list(node.outputs)}}
         proc = service_proc(node.name, node.service, self.run_dir, self.graph.game, bus, params)
         if node.service == "irobot":  # a dead or frozen driver cannot stop its robot
             proc.on_loss = _stop_robot_of(params)

@@ -38,15 +38,17 @@ def scenario_hooks(name: str) -> Hooks:
 
 def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool = True,
            ready_timeout: float = 120.0, run_mode: bool = False,
-           node: str | None = None) -> tuple[int, Path]:
+           node: str | None = None, secure: str | Path | None = None) -> tuple[int, Path]:
     """One machine's share of graph `g`: a Zenoh router on its endpoints, its nodes as
     supervised client processes; the starting machine referees and reports. `run_mode` is
     `swerve run` (one machine, the launcher's bus named "launcher", pids.json and bus.json
     written, no peer lines). `node` (`--node X`) starts that one node of the machine alone:
     it joins the machine's router when one is up there (else opens it) and never referees.
     A machine waits at most `ready_timeout` s for its peers (saying every few seconds whom
-    it waits for). Returns (exit code, run folder)."""
-    from .bus import Bus, session_config
+    it waits for). `secure` is a `swerve certs` folder (mutual TLS + the graph's access
+    control, services/security). Returns (exit code, run folder)."""
+    from .bus import Bus
+    from .security import as_identity, check_profile, client_bus, router_config
     import zenoh
 
     if machine not in g.machines:
@@ -60,6 +62,7 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         if node not in here:
             raise LaunchError(f"--node {node}: {g.source} runs no such node on {machine} "
                               f"(its nodes: {', '.join(here) or 'none'})")
+    secure = check_profile(g, machine, secure)
     hooks = scenario_hooks(g.scenario)
     hooks.check(g, machine, node)  # e.g. the real devices: bad input (exit 2) before any file
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -71,19 +74,20 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     else:
         run_dir = new_run_dir(Path("runs"), default)
     local = [e.replace("0.0.0.0", "127.0.0.1") for e in m.listen]
-    L = Launch(g, machine, run_dir, {"mode": "client", "connect": local[:1]}, headless,
+    L = Launch(g, machine, run_dir, client_bus(local[:1], secure, machine), headless,
                only=node)
     hooks.prepare(L)
     router = None
     if node is None or not _listening(local[0]):  # --node beside a running launch: join it
         try:
-            router = zenoh.open(session_config(mode="router", listen=list(m.listen),
-                                               connect=list(m.connect)))
+            router = zenoh.open(router_config(g, machine, secure))
         except Exception as exc:  # zenoh raises its own ZError: e.g. the port is taken
             raise LaunchError(f"cannot open the router on {', '.join(m.listen)}: "
                               f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
     if run_mode:  # where the game can be joined from outside (monitoring, fault injection)
-        (run_dir / "bus.json").write_text(json.dumps({"game": g.game, "bus": L.bus_cfg}))
+        # (as the monitor when secure: read-only; `swerve stop --run` uses the operator)
+        (run_dir / "bus.json").write_text(json.dumps({"game": g.game,
+                                                      "bus": as_identity(L.bus_cfg, "monitor")}))
     L.stop, restore_signals = catch_stop_signals()
     result, missing = None, []
     referee = machine == g.start_on and node is None
@@ -372,8 +376,8 @@ def finish_report(run_dir: Path, code: int, interrupted: bool, reason: str | Non
 
 
 def run(g: Graph, out: str | Path | None = None, headless: bool = False,
-        ready_timeout: float = 300.0) -> tuple[int, Path]:
-    """`swerve run`: every node of `g` on this machine, on a free loopback port, under a fresh
-    game id (concurrent runs never collide)."""
-    g = on_this_machine(g, free_port())
-    return launch(g, g.start_on, out, headless, ready_timeout, run_mode=True)
+        ready_timeout: float = 300.0, secure: str | Path | None = None) -> tuple[int, Path]:
+    """`swerve run`: every node of `g` on this machine, on a free loopback port (tls/ with
+    `secure`), under a fresh game id (concurrent runs never collide)."""
+    g = on_this_machine(g, free_port(), proto="tls" if secure is not None else "tcp")
+    return launch(g, g.start_on, out, headless, ready_timeout, run_mode=True, secure=secure)

@@ -14,7 +14,7 @@ from ..common.errors import InvalidParameter, SwerveError
 from ..common.graph import LEFT_TURN, PURSUIT, GraphError, check_params
 
 MODES = ("peer", "client", "router")
-BUS_KEYS = ("mode", "connect", "listen", "multicast", "lease_ms", "declared")
+BUS_KEYS = ("mode", "connect", "listen", "multicast", "lease_ms", "declared", "tls")
 
 
 class ConfigError(SwerveError, ValueError):
@@ -70,6 +70,15 @@ def check_config(service: str, cfg: object, path: str | Path) -> dict:
                 check_endpoint(e, f"bus.{key}")
             except InvalidParameter as exc:
                 raise ConfigError(f"config {where}: {exc}") from None
+    if "tls" in bus:  # {"dir", "identity"}: the node's credentials (services/certs)
+        tls = bus["tls"]
+        if not (isinstance(tls, dict) and set(tls) == {"dir", "identity"}
+                and all(isinstance(v, str) for v in tls.values())):
+            raise ConfigError(f"config {where}: bus.tls = {tls!r} is not "
+                              f"{{\"dir\": FOLDER, \"identity\": NAME}}")
+        for f in ("ca.pem", f"{tls['identity']}.pem", f"{tls['identity']}.key"):
+            if not (Path(tls["dir"]) / f).is_file():
+                raise ConfigError(f"config {where}: bus.tls.dir {tls['dir']} lacks {f}")
     out = cfg["out"]
     if not isinstance(out, str) or not Path(out).is_dir() or not os.access(out, os.W_OK):
         raise ConfigError(f"config {where}: out = {out!r} is not a writable folder")
