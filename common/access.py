@@ -7,7 +7,7 @@ Keys are `swerve/<game>/<topic>` (services/bus); a robot's driver lives under it
 (`swerve/<game>/robot/<r>/...`). What each identity may do, everything else denied:
 
   node N      put on its declared outputs; subscribe to (and be sent) its declared inputs; learn
-              of the subscribers of its outputs (so its publishers send at all); its liveliness
+              of the game's subscriptions (so its publishers send at all); its liveliness
               token (`<scope>alive/<name>`) and its final stats (`<scope>stats/<name>`).
   a machine   (its router, and the launcher's own session on it: the referee) everything under
               `swerve/<game>/**` -- routers forward what the other router's list let in.
@@ -79,8 +79,11 @@ def node_rules(root: str, node: Node) -> list[dict]:
     if ins:
         rules += [_rule(f"{rid}-sub", SUB, "ingress", ins),
                   _rule(f"{rid}-recv", PUB, "egress", ins)]
-    # a publisher learns of its subscribers (writer-side filtering): without it nothing leaves
-    rules.append(_rule(f"{rid}-matching", SUB, "egress", outs + stats))
+    # a publisher learns of its subscribers (writer-side filtering: without it nothing
+    # leaves); a subscription may be wider than the key (the monitor's `swerve/<game>/**`),
+    # and a rule allows only what its keys include, so the game's whole space: it tells a
+    # node which keys are listened to, not what is said on them
+    rules.append(_rule(f"{rid}-matching", SUB, "egress", [f"{root}/**"]))
     return rules
 
 
