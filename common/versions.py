@@ -6,8 +6,10 @@ message. A receiver keeps, per publisher, the newest (epoch, version) it accepte
 message when it is newer by a bounded step:
   same epoch:   V < v <= V + max_jump         (lost messages are fine: the step is bounded)
   newer epoch:  E < e <= E + max_epoch_jump and v <= max_jump   (a restart counts from 1)
-The first message of a publisher is taken as it comes (a receiver that restarted mid-game
-cannot know where the count stood). A message at or below the newest is "old" (a duplicate,
+The first message of a publisher is taken when it is plausible -- epoch <= max_epoch_jump,
+count <= max_first -- since a receiver that restarted mid-game cannot know where the count
+stood; a forged first one with a huge version (the issue-14 attack froze the pursuer on it)
+is a jump. A message at or below the newest is "old" (a duplicate,
 or one from a dead incarnation), ignored; one beyond the bound is a "jump", rejected and
 counted -- a corrupt or replayed-from-the-future number must not freeze the receiver on a
 version nobody will ever exceed. Forgery itself is the access control's job.
@@ -34,6 +36,7 @@ def unpack(version: int) -> tuple[int, int]:
 class VersionGate:
     max_jump: int = 10_000  # ~15 min of updates at 10 Hz lost in a row
     max_epoch_jump: int = 100  # restarts the receiver may miss (the supervisor allows 5)
+    max_first: int = 1_000_000  # a first message's count: ~28 h of updates at 10 Hz
     newest: dict = field(default_factory=dict)  # publisher -> (epoch, version)
     counts: dict = field(default_factory=lambda: {ACCEPT: 0, OLD: 0, JUMP: 0})
 
@@ -50,7 +53,8 @@ class VersionGate:
             return JUMP
         last = self.newest.get(publisher)
         if last is None:
-            return ACCEPT
+            return ACCEPT if epoch <= self.max_epoch_jump and version <= self.max_first \
+                else JUMP
         e0, v0 = last
         if epoch == e0:
             if version <= v0:

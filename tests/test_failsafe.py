@@ -39,8 +39,18 @@ def test_a_restart_announces_a_new_epoch_and_counts_from_one():
     assert g.offer("cu", 3, 101) == JUMP  # a new epoch must start low
     assert g.offer("cu", 9, 1) == JUMP  # too many epochs at once
     assert g.offer("cu", 5, 2) == ACCEPT
-    assert g.offer("other", 1, 10**9) == ACCEPT  # per publisher
+    assert g.offer("other", 1, 10**5) == ACCEPT  # per publisher
     assert g.offer("cu", -1, 3) == JUMP
+
+
+def test_a_first_message_with_a_huge_version_is_a_jump():
+    """Issue 14: one forged partition of version 2**53 - 1 froze the pursuer on it."""
+    from swerve.common.versions import unpack
+    g = VersionGate()
+    assert g.offer("cu", *unpack(2**53 - 1)) == JUMP  # epoch 2**21 - 1: no such incarnation
+    assert g.offer("cu", 1, 10**9) == JUMP  # a count no game reaches
+    assert g.offer("cu", 1, 1) == ACCEPT  # the real first one is then taken
+    assert g.offer("late", 3, 40_000) == ACCEPT  # a receiver that restarted an hour in
 
 
 # ----------------------------------------------------------------------- stats over restarts

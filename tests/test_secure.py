@@ -199,11 +199,12 @@ def partition(h, version: int) -> M.PartitionMsg:
                           ("min_distance", "max_distance"), 0.5, 1.0, 1.2, 6, 123.4)
 
 
-def test_an_unauthorised_identity_cannot_put_a_partition(creds):
+def test_an_unauthorised_identity_cannot_put_a_partition_truth_or_u(creds):
     d, _ = creds
     r = Router("pursuit", d)
     pursuer = r.node_bus("pursuer")
     update = r.node_bus("control-update")
+    plant = r.node_bus("plant")
     got = []
     pursuer.subscribe("partition", got.append)
     intruders = {n: r.client(n) for n in ("evader", "plant", "monitor", "operator")}
@@ -226,11 +227,62 @@ def test_an_unauthorised_identity_cannot_put_a_partition(creds):
         forge()
         time.sleep(0.5)
         assert (st.received, st.rejected) == (1, 0)
+        # forged truth rows and 1 MiB of junk on `u` (the plant reads u): refused at the router
+        pursuer.subscribe("truth", got.append)
+        plant.subscribe("u", got.append)
+        time.sleep(0.3)
+        del got[:]
+        row = M.encode(M.PlantTruth(M.stamp("plant", 1), 0.0, 9.0, 9.0, 0.0, 0.0))
+        for name, s in intruders.items():
+            for _ in range(3):
+                if name != "plant":  # the plant writes truth
+                    s.put(r.key("truth"), row)
+                s.put(r.key("u"), b"\x00" * (1 << 20))
+        time.sleep(0.5)
+        assert got == [] and pursuer.stats["truth"].received == 0
+        assert plant.stats["u"].received == plant.stats["u"].rejected == 0
     finally:
         for s in intruders.values():
             s.close()
-        pursuer.close()
-        update.close()
+        for b in (pursuer, update, plant):
+            b.close()
+        r.close()
+
+
+def test_a_forged_end_or_estop_reaches_no_one(creds):
+    """`end` on `event` only from nodes that write `event` (the plant) and the launchers; the
+    e-stop only from the operator (`swerve stop`)."""
+    d, _ = creds
+    r = Router("pursuit", d)
+    plant = r.node_bus("plant")
+    referee = Bus("launcher", r.g.game, {"mode": "client", "connect": [r.ep],
+                                         "tls": {"dir": str(d), "identity": r.g.start_on}})
+    ends, estops = [], []
+    plant.subscribe("event", ends.append)
+    referee.subscribe("estop", estops.append)
+    intruders = {n: r.client(n) for n in ("evader", "pursuer", "control-update", "monitor")}
+    end = M.encode(M.GameEvent(M.stamp("launcher", 1), "end", {"by": "forged"}))
+    try:
+        time.sleep(0.3)
+        for s in intruders.values():
+            for _ in range(3):
+                s.put(r.key("event"), end)
+                s.put(r.key("**/estop"), end)
+                s.put(r.key("estop"), end)
+        time.sleep(0.5)
+        assert (ends, estops) == ([], [])
+        assert plant.stats["event"].received == referee.stats["estop"].received == 0
+        op = r.client("operator")
+        op.put(r.key("**/estop"), end)
+        assert wait_until(lambda: len(estops) == 1, 5)
+        op.close()
+        referee.publish("event", lambda h: M.GameEvent(h, "end", {"by": "referee"}))
+        assert wait_until(lambda: len(ends) == 1, 5)
+    finally:
+        for s in intruders.values():
+            s.close()
+        plant.close()
+        referee.close()
         r.close()
 
 
