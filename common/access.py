@@ -10,7 +10,8 @@ Keys are `swerve/<game>/<topic>` (services/bus); a robot's driver lives under it
               of the game's subscriptions (so its publishers send at all); its liveliness
               token (`<scope>alive/<name>`) and its final stats (`<scope>stats/<name>`).
   a machine   (its router, and the launcher's own session on it: the referee) everything under
-              `swerve/<game>/**` -- routers forward what the other router's list let in.
+              `swerve/<game>/**` -- routers forward what the other router's list let in --
+              and the launchers' survey `swerve/*/launch/**` (graph hash, version, clock).
   monitor     subscribe to everything of the game, be sent it, query liveliness; publish nothing.
   --extra     (identities `swerve certs --extra` added) the monitor's rights.
   operator    `swerve stop`: put the e-stop (`**/estop`), hear the game's `event` (its end),
@@ -101,8 +102,12 @@ def access_control(g: Graph, extra: tuple = ()) -> dict:
                          "subjects": [f"id-{name}"]})
 
     for m in g.machines:
+        # + the launchers' survey of every game's `launch/<machine>` queryables (services/
+        # peers: a peer of another game or graph is refused by name), not only this game's
         grant(m, [_rule(f"machine-{m}-{flow}", EVERYTHING, flow, [f"{root}/**"])
-                  for flow in ("ingress", "egress")])
+                  for flow in ("ingress", "egress")]
+              + [_rule(f"machine-{m}-survey-{flow}", ("query", "reply", "declare_queryable"),
+                       flow, ["swerve/*/launch/**"]) for flow in ("ingress", "egress")])
     for n in g.nodes:
         grant(n.name, node_rules(root, n))
     everything = [f"{root}/**"]

@@ -118,6 +118,7 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
                     L.peers.over = True  # launchers leaving now are no outage
                 L.ended.set()
         L.bus.subscribe("event", on_event)
+        L.bus.watch_stats(on_event)  # final counts: each service's own `stats/<name>` key
         L.bus.subscribe("estop", lambda ev: on_estop(L, ev))
         hooks.watch(L)
         if L.peers is not None:

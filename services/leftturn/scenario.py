@@ -175,7 +175,6 @@ class LeftTurnHooks(Hooks):
         for r in ROBOTS:
             L.bus.subscribe(f"robot/{r}/robot", lambda m, r=r: ref.states.__setitem__(r, m))
             L.bus.subscribe(f"robot/{r}/event", ref.on_event)
-        L.bus.watch_stats(ref.on_event)  # other machines' final counts (Bus.publish_stats)
 
     def on_event(self, L: Launch, m: M.GameEvent) -> None:
         self.ref.on_event(m)
