@@ -382,6 +382,34 @@ def test_a_secure_game_captures(creds, tmp_path):
     assert bus["tls"]["identity"] == "monitor" and bus["connect"][0].startswith("tls/")
 
 
+@pytest.mark.e2e
+def test_two_secure_machines_play_and_report(tmp_path):
+    """Sec. 6.4's two computers (two launchers on loopback): router to router over mutual TLS,
+    each with the graph's list; the control update's partitions and its stats cross."""
+    from test_launch import two_launchers
+    text = (DEPLOY / "two-computer.toml").read_text()
+    ports = [free_port(), free_port()]
+    text = text.replace("tcp/127.0.0.1:7447", f"tls/127.0.0.1:{ports[0]}").replace(
+        "tcp/127.0.0.1:7448", f"tls/127.0.0.1:{ports[1]}").replace(
+        "x0 = [2.0, 0.0]", "x0 = [0.0, 3.0]")
+    graph = tmp_path / "g.toml"
+    graph.write_text(text)
+    d = tmp_path / "certs"
+    assert swerve("certs", d, "--graph", graph).returncode == 0
+    (rc_sim, out_sim, err_sim), (rc_upd, out_upd, err_upd) = two_launchers(
+        tmp_path, "two-computer.toml", (), ("sim-host", "update-host"),
+        extra=("--secure", str(d)), graphs=[graph, graph])
+    assert rc_sim == 0, err_sim[-2000:]
+    assert rc_upd == 0, err_upd[-2000:]
+    rep = json.loads((tmp_path / "sim-host" / "report.json").read_text())
+    assert rep["captured"] is True
+    cu = json.loads((tmp_path / "update-host" / "control-update.json").read_text())
+    assert rep["update_ms"] == cu["update_ms"] and cu["update_ms"]["n"] > 0  # by stats
+    assert rep["messages"]["partition"]["received"] > 0
+    assert rep["machines"]["update-host"]["graph_hash"] == rep["machines"]["sim-host"][
+        "graph_hash"]
+
+
 def test_a_tls_endpoint_without_secure_is_one_line(tmp_path):
     graph = tmp_path / "g.toml"
     graph.write_text(SHIPPED["pursuit"].read_text().replace("tcp/127.0.0.1:7447",
