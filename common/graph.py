@@ -2,7 +2,8 @@
 by services/graph_loader, which hands the parsed dict and the file name to `validate`).
 
 A graph is a game (id, the machine that starts it, a scenario, the game-wide parameters), the
-machines (each a Zenoh router with listen/connect endpoints) and the nodes (each a process of a
+machines (each a Zenoh router with listen/connect endpoints -- `tls/` ones for `--secure` -- and
+optionally `zenoh_config`, a user's Zenoh JSON5 file under the router's config) and the nodes (each a process of a
 node kind on a machine). Each node kind declares what it reads (inputs), what it writes
 (outputs) and its typed parameters with defaults and ranges -- the one place each parameter's
 default lives: the services read their parameters from the config the launcher writes from
