@@ -18,13 +18,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..common import messages as M
+from ..common.access import scope_of
 from ..common.graph import Graph, Node
 from .supervisor import EXIT_OK, Proc, Supervisor, service_proc
 
 
 def alive_name(node: Node) -> str:
-    """How a node shows in liveliness: a robot's driver lives under its robot's scope."""
-    return f"robot/{node.robot}/irobot" if node.service == "irobot" else node.name
+    """How a node shows in liveliness: a robot's driver lives under its robot's scope (the
+    scope the access control grants it, common/access.scope_of)."""
+    scope, name = scope_of(node)
+    return scope + name
 
 
 def _stop_robot_of(params: dict):
