@@ -495,3 +495,16 @@ def test_zenoh_config_must_be_a_file_name(tmp_path):
         "[machines.sim-host]\n", "[machines.sim-host]\nzenoh_config = 3\n"))
     with pytest.raises(GraphError, match="zenoh_config = 3 is not a file name"):
         load_graph(graph)
+
+
+@pytest.mark.parametrize("tls,match", [
+    ({"dir": "/nonexistent", "identity": "plant"}, "bus.tls.dir /nonexistent lacks ca.pem"),
+    ({"dir": "/tmp"}, "is not {\"dir\": FOLDER, \"identity\": NAME}"),
+])
+def test_a_node_config_with_bad_credentials_is_one_line(tmp_path, tls, match):
+    cfg = {"game": "t", "out": str(tmp_path), "params": {},
+           "bus": {"mode": "client", "connect": ["tls/127.0.0.1:7447"], "tls": tls}}
+    (tmp_path / "c.json").write_text(json.dumps(cfg))
+    r = swerve("service", "evader", "--config", tmp_path / "c.json")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert match in r.stderr
