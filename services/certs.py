@@ -20,7 +20,6 @@ import re
 import sys
 from pathlib import Path
 
-from ..common.access import identities
 from ..common.errors import SwerveError
 from .usage import OneLineParser, UsageError, one_line
 
@@ -146,6 +145,8 @@ def make_certs(folder: Path, g, extra: tuple = (), days: int = 365) -> dict:
     """Write the CA (unless the folder has one) and every identity's credentials the folder
     lacks; returns {"ca": "new"|"kept", "written": [names], "kept": [names], "hosts": [...]}."""
     from cryptography.hazmat.primitives import serialization
+
+    from ..common.access import identities
     names = identities(g, extra)
     hosts = hosts_of(g)
     folder.mkdir(parents=True, exist_ok=True)
@@ -214,6 +215,7 @@ def main(argv: list[str]) -> int:
     from .graph_loader import find_graph, load_graph
     g = load_graph(find_graph(a.graph))
     check_folder(a.dir)
+    from ..common.access import identities
     identities(g, tuple(a.extra))  # duplicate names: one line before any file is written
     res = make_certs(a.dir, g, tuple(a.extra), a.days)
     print(f"certs in {a.dir}: CA {res['ca']}, {len(res['written'])} identities written"
