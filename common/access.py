@@ -78,8 +78,11 @@ def node_rules(root: str, node: Node) -> list[dict]:
     rules = [_rule(f"{rid}-put", PUB, "ingress", outs + stats),
              _rule(f"{rid}-alive", ("liveliness_token",), "ingress", own)]
     if ins:
+        # the operator's e-stop is put on `swerve/<game>/**/estop` (every scope at once): a
+        # node that reads its estop is sent that key, which no narrower rule includes
+        recv = ins + [f"{root}/**/estop" for t in node.inputs if t.rsplit("/", 1)[-1] == "estop"]
         rules += [_rule(f"{rid}-sub", SUB, "ingress", ins),
-                  _rule(f"{rid}-recv", PUB, "egress", ins)]
+                  _rule(f"{rid}-recv", PUB, "egress", recv)]
     # a publisher learns of its subscribers (writer-side filtering: without it nothing
     # leaves); a subscription may be wider than the key (the monitor's `swerve/<game>/**`),
     # and a rule allows only what its keys include, so the game's whole space: it tells a

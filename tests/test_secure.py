@@ -105,7 +105,11 @@ def test_a_driver_is_granted_its_robots_scoped_keys():
     g = load_graph(SHIPPED["left-turn"])
     rules = {r["id"]: r for r in access_control(g)["rules"]}
     root = f"swerve/{g.game}"
-    assert rules["node-irobot-evader-sub"]["key_exprs"] == [f"{root}/robot/evader/drive"]
+    assert rules["node-irobot-evader-sub"]["key_exprs"] == [f"{root}/robot/evader/drive",
+                                                            f"{root}/robot/evader/estop"]
+    # the operator's e-stop is put on **/estop: the driver is sent that key too
+    assert f"{root}/**/estop" in rules["node-irobot-evader-recv"]["key_exprs"]
+    assert f"{root}/**/estop" not in rules["node-lt-evader-recv"]["key_exprs"]
     assert rules["node-irobot-evader-alive"]["key_exprs"] == [f"{root}/robot/evader/alive/irobot"]
     assert f"{root}/robot/evader/drive" in rules["node-lt-evader-put"]["key_exprs"]
     assert f"{root}/robot/evader/drive" not in rules["node-lt-pursuer-put"]["key_exprs"]
@@ -349,6 +353,17 @@ def test_an_unauthorised_identity_cannot_drive_the_robot(creds, tmp_path):
             agent.publish("drive", lambda h: M.DriveCommand(h, 0.2, 0.0))
             time.sleep(0.05)
         assert wait_until(lambda: sim.state.v_left == 200, 2)
+        # the operator's e-stop (`swerve stop`'s key) reaches the driver: wheels stop, and
+        # the agent's commands are refused from then on
+        op = r.client("operator")
+        op.put(r.key("**/estop"), M.encode(M.GameEvent(M.stamp("estop", 1), "end",
+                                                        {"by": "estop", "reason": "test"})))
+        assert wait_until(lambda: sim.state.v_left == 0, 1.0, period=0.002)
+        for _ in range(3):
+            agent.publish("drive", lambda h: M.DriveCommand(h, 0.2, 0.0))
+            time.sleep(0.05)
+        assert sim.state.v_left == 0
+        op.close()
     finally:
         p.send_signal(signal.SIGTERM)
         rc = p.wait(timeout=15)
@@ -359,8 +374,9 @@ def test_an_unauthorised_identity_cannot_drive_the_robot(creds, tmp_path):
         r.close()
     assert rc == 0, p.stderr.read()[-2000:]
     stats = json.loads((tmp_path / "irobot-evader.json").read_text())
-    assert stats["messages"]["drive"]["received"] == 10, stats["messages"]
+    assert stats["messages"]["drive"]["received"] == 13, stats["messages"]
     assert stats["messages"]["drive"]["rejected"] == 0
+    assert stats["rejected"]["after_estop"] == 3 and stats["messages"]["estop"]["received"] == 1
 
 
 # ---------------------------------------------------------------- launches
