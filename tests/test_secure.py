@@ -420,7 +420,9 @@ def test_two_secure_machines_play_and_report(tmp_path):
     rep = json.loads((tmp_path / "sim-host" / "report.json").read_text())
     assert rep["captured"] is True
     cu = json.loads((tmp_path / "update-host" / "control-update.json").read_text())
-    assert rep["update_ms"] == cu["update_ms"] and cu["update_ms"]["n"] > 0  # by stats
+    # from update-host, by its stats (report.json rounds ms to 3 decimals)
+    assert rep["update_ms"]["n"] == cu["update_ms"]["n"] > 0
+    assert rep["update_ms"]["p50"] == pytest.approx(cu["update_ms"]["p50"], abs=1e-3)
     assert rep["messages"]["partition"]["received"] > 0
     assert rep["machines"]["update-host"]["graph_hash"] == rep["machines"]["sim-host"][
         "graph_hash"]
