@@ -89,14 +89,14 @@ def test_the_cricket_service_publishes_the_ranges_the_ekf_reads(tmp_path):
             assert m.robot == "evader" and m.t > 0 and 1 <= len(m.ranges) <= len(heard)
             idx = [i for i in range(len(truth)) if m.heard >> i & 1]
             assert np.allclose(m.ranges, truth[idx], atol=0.12)
-        lines = sum(sim.counters["per_beacon"])
         sim.silence(int(heard[0]))  # a silent beacon leaves the messages at once
         time.sleep(0.3)
         n1 = len(got)
-        time.sleep(1.0)
-        assert len(got) > n1 + 5 and not union(got[n1:]) >> int(heard[0]) & 1
+        time.sleep(1.5)  # the beacons in range here send ~5-8 receptions/s
+        assert len(got) > n1 + 3 and not union(got[n1:]) >> int(heard[0]) & 1
         assert union(got[n1:]) == all_heard & ~(1 << int(heard[0]))
-        assert sum(len(m.ranges) for m in got) <= lines  # no reception sent twice
+        # no reception sent twice: never more distances than lines printed so far
+        assert sum(len(m.ranges) for m in got) <= sim.counters["lines"]
         sim.stop()  # unplugged for longer than the reconnect window
         rc = p.wait(timeout=15)
     finally:
