@@ -186,6 +186,9 @@ def _build() -> argparse.ArgumentParser:
                     help="the planner's margin beyond l in m (default: 0.15)")
     lt.add_argument("--no-guard", action="store_true",
                     help="drop the planner's clearance term (Eq. 7.41 as printed)")
+    lt.add_argument("--omega", default="road", help="the starts' region: road (Fig. 7.6's "
+                    "Omega, x1 in [0, 5.8], x2 in [0, 2.14]; default) or lane (the evader's lane "
+                    "only, x1 in [0, 3.5], x2 in [0.1, 1.0])")
     lt.add_argument("--seed", type=_spec("left-turn", "seed", "--seed"), default=0,
                     help="seed of the starts and the noise")
     lt.add_argument("--out", type=Path, required=True, help="a new or empty folder")
@@ -487,12 +490,14 @@ def _main(argv: list[str]) -> int:
             from .failsafe import fresh_out
             if args.no_guard and args.clearance is not None:
                 raise UsageError("--clearance and --no-guard exclude each other")
+            if args.omega not in ("road", "lane"):
+                raise UsageError(f"--omega {args.omega!r}: one of road, lane")
             fresh_out(args.out)
             from .progress import progress
             with progress(args.samples, "left-turn-region", "starts") as bar:
                 res = run_experiment(args.samples, args.seed, args.out, progress=bar.callback,
                                      turn=args.turn, guard=not args.no_guard,
-                                     clearance=args.clearance)
+                                     clearance=args.clearance, omega=args.omega)
             lo, hi = res["ci95"]
             print(f"success_fraction={res['success_fraction']:.3f} (95% CI {lo:.3f}-{hi:.3f}, "
                   f"n={res['samples']}) -> {args.out / 'region.json'}")

@@ -180,6 +180,19 @@ def test_region_experiment_cli(tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads((tmp_path / "region.json").read_text())
     assert res["samples"] == 4 and 0 <= res["success_fraction"] <= 1
+    # the issue-16 contract: Omega is the road by default, success is reaching T_a
+    assert res["omega"] == "road"
+    assert res["omega_bounds"] == [[0.0, 5.8], [0.0, 2.14]]
+    assert "T_a" in res["success_definition"]
+    assert set(res["outcomes"]) == {"success", "collision", "left_omega", "timeout"}
+    assert all(0 <= r["x1"] <= 5.8 and 0 <= r["x2"] <= 2.14 for r in res["runs"])
+    # Fig. 7.8's regions A-D per start and Fig. 7.9's trajectories
+    assert sum(res["regions"].values()) == 4
+    assert all(r["region"] == ("B" if r["outcome"] == "collision" else
+                               "D" if r["outcome"] != "success" else r["region"])
+               and r["region"] in "ABCD" for r in res["runs"])
+    assert set(res["fig_7_9"]) == set("abcd")
+    assert (tmp_path / "trajectories.png").stat().st_size > 10_000
     lo, hi = res["ci95"]
     assert lo <= res["success_fraction"] <= hi
     assert sum(res["outcomes"].values()) == 4
@@ -189,6 +202,66 @@ def test_region_experiment_cli(tmp_path):
     assert 0.9 < res["v_minus_hc_finite_on_road"] < 1.0
     bad = run_cli(["experiment", "left-turn-region", "--samples", "0", "--out", str(tmp_path)])
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    for argv in (["--samples", "0"], ["--samples", "-3"], ["--omega", "highway"]):
+        bad = run_cli(["experiment", "left-turn-region", *argv, "--out", str(tmp_path / "b")])
+        assert bad.returncode == 2, argv
+        assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
+        assert not (tmp_path / "b").exists()  # refused before any work
+
+
+def test_region_experiment_lane_omega(tmp_path):
+    """`--omega lane` keeps the lane-only result under its own name and bounds."""
+    import json
+
+    from helpers import run_cli
+    p = run_cli(["experiment", "left-turn-region", "--omega", "lane", "--samples", "2",
+                 "--seed", "2", "--out", str(tmp_path)])
+    assert p.returncode == 0, p.stderr[-2000:]
+    res = json.loads((tmp_path / "region.json").read_text())
+    assert res["omega"] == "lane" and res["omega_bounds"] == [[0.0, 3.5], [0.1, 1.0]]
+    assert all(0 <= r["x1"] <= 3.5 and 0.1 <= r["x2"] <= 1.0 for r in res["runs"])
+
+
+def test_library_rejects_bad_experiment_input(tmp_path):
+    from swerve.sim.leftturn.experiment import ExperimentError, run
+    with pytest.raises(ExperimentError):
+        run(3, 0, tmp_path, progress=False, omega="highway")
+    with pytest.raises(ExperimentError):
+        run(0, 0, tmp_path, progress=False)
+
+
+def test_fig_7_9_sides_and_the_uncontrolled_crash():
+    """Fig. 7.9: a start that passes below the turning pursuer is region A, and the same start
+    without the control (b) crashes."""
+    from swerve.sim.leftturn.sim import Scenario, region_of, simulate, simulate_uncontrolled
+    sc = Scenario(turn_x1=5.35, evade_from_start=True)
+    x0 = np.array([3.6174, 1.2987, np.pi / 2])
+    r = simulate(x0, sc)
+    assert r.outcome == "success" and region_of(r) == "A"
+    assert simulate_uncontrolled(x0, sc).outcome == "collision"
+
+
+def test_success_is_reaching_t_a_not_the_pursuer_leaving_the_road():
+    """Sec. 7.2.2: success is the evader on T_ss at a state the pursuer cannot reach. The old
+    judge called any instant with the pursuer off the road a success, wherever the evader was."""
+    from swerve.common.leftturn.road import judge, judge_t_a
+    ve = vp = 0.038
+    gone = (2.35, -1.5)  # the pursuer below the road after its left turn
+    swerved = np.array([2.0, 1.5, np.pi / 2])  # evader in the pursuer's lane
+    assert judge(swerved, gone, 0.33) == "success"  # today's criterion
+    assert judge_t_a(swerved, gone, 0.33, ve, vp) is None  # not back on its lane's path
+    crooked = np.array([3.0, 0.535, np.pi / 2 + 0.4])  # on the centre line, heading off it
+    assert judge_t_a(crooked, gone, 0.33, ve, vp) is None
+    back = np.array([3.0, 0.535, np.pi / 2])
+    assert judge_t_a(back, gone, 0.33, ve, vp) == "success"  # ahead of it by > l in x1
+    # on the path but the pursuer still ahead and crossing the lane: reachable, not T_a
+    assert judge_t_a(np.array([1.0, 0.535, np.pi / 2]), (3.0, 0.8), 0.33, ve, vp) is None
+    # outside Omega: to the right of x1 = 5.8 off the lane path, or below the road
+    assert judge_t_a(np.array([5.9, 1.5, np.pi / 2]), gone, 0.33, ve, vp) == "left_omega"
+    # ... but through the right bound on the lane path is T_a "on the right boundary"
+    assert judge_t_a(np.array([5.81, 0.535, np.pi / 2]), gone, 0.33, ve, vp) == "success"
+    assert judge_t_a(np.array([3.0, -0.01, np.pi / 2]), gone, 0.33, ve, vp) == "left_omega"
+    assert judge_t_a(back, (3.1, 0.6), 0.33, ve, vp) == "collision"
 
 
 def test_one_parameter_set_for_batch_and_live():

@@ -14,6 +14,7 @@ import numpy as np
 from ..dynamics.car import Car
 
 ROAD_X2 = (0.0, 2.14)  # Sec. 7.4: two counter-flow lanes of 1.07 m
+ROAD_X1 = (0.0, 5.8)  # Sec. 7.4: Omega's left and right bounds
 EVADER_LANE = (0.0, 1.07)
 PURSUER_LANE = (1.07, 2.14)
 
@@ -62,5 +63,48 @@ def judge(evader: np.ndarray, pursuer: np.ndarray, l: float,
     if not (road_x2[0] <= evader[1] <= road_x2[1]):
         return "left_road"
     if pursuer[1] < road_x2[0] - 0.5 or pursuer[0] < road_x1[0] - 0.5:
+        return "success"
+    return None
+
+
+def lane_centre(lane: tuple = EVADER_LANE) -> float:
+    """T_ss of Sec. 7.4: "the center of the evader's lane"."""
+    return 0.5 * (lane[0] + lane[1])
+
+
+def pursuer_cannot_reach(evader: np.ndarray, pursuer: tuple, l: float, ve: float, vp: float,
+                         road_x1: tuple = ROAD_X1) -> bool:
+    """Sec. 7.2.2's T_a test for an evader on T_ss: driving its lane's path straight on (+x1 at
+    ve) to Omega's right bound, is it out of the pursuer's reach whatever the pursuer does?
+    Conservative: the pursuer may move anywhere at vp (a disc of radius vp*tau, a superset of
+    its car's reachable set), so the state is in T_a when |e(tau) - y| - vp*tau > l for every
+    tau of the rest of the path. With ve >= vp an evader ahead of the pursuer by more than l
+    in x1 always passes (the gap cannot shrink)."""
+    tau_end = max(0.0, (road_x1[1] - float(evader[0])) / ve)
+    tau = np.linspace(0.0, tau_end, 257)
+    dx = float(evader[0]) + ve * tau - pursuer[0]
+    dy = float(evader[1]) - pursuer[1]
+    return bool(np.all(np.hypot(dx, dy) - vp * tau > l))
+
+
+def judge_t_a(evader: np.ndarray, pursuer: tuple, l: float, ve: float, vp: float,
+              road_x1: tuple = ROAD_X1, road_x2: tuple = ROAD_X2,
+              lane: tuple = EVADER_LANE) -> str | None:
+    """The outcome of Fig. 7.8 at one instant, or None while the maneuver goes on:
+    collision (closer than l, into T_P), left_omega (the evader outside Omega, x1 in road_x1,
+    x2 in road_x2, except through the right bound on its lane's path: that is T_a "on the
+    right boundary" of Sec. 7.4, a success), success (the evader has reached T_a: on its
+    lane's path T_ss -- within the
+    fault test's tolerances of off_course of the lane's centre line, heading +x1 -- at a
+    state the pursuer cannot reach, pursuer_cannot_reach). Whether the pursuer left the road
+    does not enter."""
+    if math.hypot(evader[0] - pursuer[0], evader[1] - pursuer[1]) <= l:
+        return "collision"
+    on_path = not off_course(evader, np.array([evader[0], lane_centre(lane), math.pi / 2]))
+    if on_path and evader[0] >= road_x1[1]:
+        return "success"  # T_a "on the right boundary" of Omega (Sec. 7.4), not in T_P
+    if not (road_x1[0] <= evader[0] <= road_x1[1] and road_x2[0] <= evader[1] <= road_x2[1]):
+        return "left_omega"
+    if on_path and pursuer_cannot_reach(evader, pursuer, l, ve, vp, road_x1):
         return "success"
     return None

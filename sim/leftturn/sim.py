@@ -5,8 +5,10 @@ its course the evader knows its pose (the fault broadcast), plans with V_-hc (Pr
 enters T_E (t*), then plans back to its lane (Prop. 6); a sliding-mode tracker follows the plan.
 Sec. 7.4 parameters (common/leftturn/params).
 
-Outcome: collision (|evader - pursuer| <= l), left_road (evader off x2 in [0, 2.14]), success
-(the pursuer has left the road and the evader is on it), timeout.
+Outcome (common/leftturn/road.judge_t_a): collision (|evader - pursuer| <= l), left_omega (the
+evader outside Omega, x1 in [0, 5.8], x2 in [0, 2.14]), success (the evader reached T_a of
+Sec. 7.2.2: back on its lane's centre line at a state the pursuer cannot reach), timeout (none
+of these by t_max = 400 s).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from ...common.pursuit.game import Pose
 from ...common.leftturn.agents import Evasion, LeftTurn
 from ...common.leftturn.params import SEC_7_4, LeftTurnParams
 from ...common.leftturn.planner import PlannerConfig
-from ...common.leftturn.road import is_fault, judge
+from ...common.leftturn.road import is_fault, judge_t_a
 from ...common.leftturn.values import scenario_value
 
 
@@ -72,9 +74,53 @@ def simulate(evader0: np.ndarray, sc: Scenario = Scenario(),
         ev.append(x.copy())
         pu.append((pose.y1, pose.y2))
         min_sep = min(min_sep, float(np.hypot(x[0] - pose.y1, x[1] - pose.y2)))
-        outcome = judge(x, (pose.y1, pose.y2), p.l)
+        outcome = judge_t_a(x, (pose.y1, pose.y2), p.l, p.ve, p.vp)
         if outcome is not None:
             return Result(outcome, min_sep, t if outcome == "success" else None,
                           ev_logic.t_star, np.array(ev), np.array(pu), ev_logic.plan_ms, t_fault)
     return Result("timeout", min_sep, None, ev_logic.t_star, np.array(ev), np.array(pu),
                   ev_logic.plan_ms, t_fault)
+
+
+def simulate_uncontrolled(evader0: np.ndarray, sc: Scenario = Scenario()) -> Result:
+    """Fig. 7.9b: the same game with the evader's control not applied (d = 0, straight on)."""
+    p = sc.p
+    script = LeftTurn(sc.turn_x1)
+    x = np.asarray(evader0, dtype=float).copy()
+    y = np.array(p.pursuer0, dtype=float)
+    ev, pu = [x.copy()], [tuple(y[:2])]
+    min_sep = np.inf
+    turning = False
+    t = 0.0
+    while t < p.t_max:
+        u = script.u(y, turning)
+        turning = u != 0.0
+        x = p.evader_car.flow(x, 0.0, p.dT)
+        y = np.asarray(p.pursuer_car.flow(y, u, p.dT), dtype=float)
+        t += p.dT
+        ev.append(x.copy())
+        pu.append(tuple(y[:2]))
+        min_sep = min(min_sep, float(np.hypot(x[0] - y[0], x[1] - y[1])))
+        outcome = judge_t_a(x, (y[0], y[1]), p.l, p.ve, p.vp)
+        if outcome is not None:
+            return Result(outcome, min_sep, t if outcome == "success" else None, None,
+                          np.array(ev), np.array(pu))
+    return Result("timeout", min_sep, None, None, np.array(ev), np.array(pu))
+
+
+def passing_side(r: Result) -> str:
+    """Which side of the pursuer the evader passed at their closest approach: "below"
+    (smaller x2, Fig. 7.9a's region A) or "above" (Fig. 7.9c's region C)."""
+    n = min(len(r.evader), len(r.pursuer))
+    d = np.hypot(r.evader[:n, 0] - r.pursuer[:n, 0], r.evader[:n, 1] - r.pursuer[:n, 1])
+    k = int(np.argmin(d))
+    return "below" if r.evader[k, 1] < r.pursuer[k, 1] else "above"
+
+
+def region_of(r: Result) -> str:
+    """Fig. 7.8's region letter of a start from its run: A success passing below the
+    pursuer, C success passing above it, B a collision (no escape), D the rest (the road's
+    bounds or the time limit stopped the maneuver)."""
+    if r.outcome == "success":
+        return "A" if passing_side(r) == "below" else "C"
+    return "B" if r.outcome == "collision" else "D"
