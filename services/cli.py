@@ -189,6 +189,9 @@ def _build() -> argparse.ArgumentParser:
     lt.add_argument("--omega", default="road", help="the starts' region: road (Fig. 7.6's "
                     "Omega, x1 in [0, 5.8], x2 in [0, 2.14]; default) or lane (the evader's lane "
                     "only, x1 in [0, 3.5], x2 in [0.1, 1.0])")
+    lt.add_argument("--row2", default="printed", help="Eq. 7.41's second row: printed (the "
+                    "rate of V_-hc along the evader's velocity; default) or difference "
+                    "((V(tf) - V(t0))/T, the earlier form)")
     lt.add_argument("--seed", type=_spec("left-turn", "seed", "--seed"), default=0,
                     help="seed of the starts and the noise")
     lt.add_argument("--out", type=Path, required=True, help="a new or empty folder")
@@ -492,12 +495,15 @@ def _main(argv: list[str]) -> int:
                 raise UsageError("--clearance and --no-guard exclude each other")
             if args.omega not in ("road", "lane"):
                 raise UsageError(f"--omega {args.omega!r}: one of road, lane")
+            if args.row2 not in ("printed", "difference"):
+                raise UsageError(f"--row2 {args.row2!r}: one of printed, difference")
             fresh_out(args.out)
             from .progress import progress
             with progress(args.samples, "left-turn-region", "starts") as bar:
                 res = run_experiment(args.samples, args.seed, args.out, progress=bar.callback,
                                      turn=args.turn, guard=not args.no_guard,
-                                     clearance=args.clearance, omega=args.omega)
+                                     clearance=args.clearance, omega=args.omega,
+                                     row2=args.row2)
             lo, hi = res["ci95"]
             print(f"success_fraction={res['success_fraction']:.3f} (95% CI {lo:.3f}-{hi:.3f}, "
                   f"n={res['samples']}) -> {args.out / 'region.json'}")

@@ -277,3 +277,26 @@ def test_one_parameter_set_for_batch_and_live():
     assert live["start"]["evader"] == list(SEC_7_4.evader0)
     for k in ("ve", "vp", "re", "rp", "l", "dT", "plan_every_s", "meas_period", "t_max"):
         assert live[k] == getattr(SEC_7_4, k)
+
+
+def test_eq_7_41_row2_as_printed_against_a_linear_value():
+    """Eq. 7.41 row 2 = v_e sin(x3) dV/dx1 + v_e cos(x3) dV/dx2 in absolute coordinates: for
+    V(z) = 2 z1 + 3 z2 and z = R(y3)(x - y), grad_x V = R^T (2, 3). The earlier
+    (V(tf) - V(t0))/T would not depend on the evader's heading x3 at all."""
+    import dataclasses
+
+    from swerve.common.leftturn.planner import PlannerConfig, eq_7_41_row2
+    from swerve.common.leftturn.values import scenario_value
+    vf = scenario_value(0.038, 0.038, 3.0, 0.33)
+    Z1, Z2 = vf.grid.mesh()
+    lin = dataclasses.replace(vf, V=2.0 * Z1 + 3.0 * Z2)
+    y3 = 0.7
+    c, s = np.cos(y3), np.sin(y3)
+    z = np.array([[[0.4, -1.1], [1.3, 0.2]]])
+    x3 = np.array([[0.3, 2.0]])
+    got = eq_7_41_row2(lin, z, np.array([c, c]), np.array([s, s]), x3, 0.038, 0.05, 1e4)
+    gx = np.array([[c, s], [-s, c]]) @ np.array([2.0, 3.0])
+    want = 0.038 * (np.sin(x3) * gx[0] + np.cos(x3) * gx[1])
+    assert np.allclose(got, want, rtol=1e-6)
+    with pytest.raises(ValueError):
+        PlannerConfig(row2="typo")

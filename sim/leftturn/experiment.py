@@ -58,17 +58,21 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def run(samples: int, seed: int, out: Path, progress=True, turn: str = "start",
-        guard: bool = True, clearance: float | None = None, omega: str = "road") -> dict:
+        guard: bool = True, clearance: float | None = None, omega: str = "road",
+        row2: str = "printed") -> dict:
     if omega not in OMEGAS:
         raise ExperimentError(f"unknown omega {omega!r}: one of {', '.join(OMEGAS)}")
     if samples <= 0:
         raise ExperimentError(f"samples must be > 0, got {samples}")
     bounds = OMEGAS[omega]
     rng = np.random.default_rng(seed)
+    if row2 not in ("printed", "difference"):
+        raise ExperimentError(f"unknown row2 {row2!r}: one of printed, difference")
     if not guard:
-        cfg = PlannerConfig(clearance=None)
+        cfg = PlannerConfig(clearance=None, row2=row2)
     else:
-        cfg = PlannerConfig() if clearance is None else PlannerConfig(clearance=clearance)
+        cfg = (PlannerConfig(row2=row2) if clearance is None
+               else PlannerConfig(clearance=clearance, row2=row2))
     rows = []
     t0 = time.monotonic()
     for k in range(samples):
@@ -99,7 +103,7 @@ def run(samples: int, seed: int, out: Path, progress=True, turn: str = "start",
            "success_definition": SUCCESS_DEFINITION.format(
                c=lane_centre(), x1max=ROAD_X1[1], l=p.l, tmax=p.t_max),
            "turn": turn, "guard": guard,
-           "clearance": cfg.clearance,
+           "clearance": cfg.clearance, "eq_7_41_row2": cfg.row2,
            "outcomes": {o: sum(r["outcome"] == o for r in rows) for o in OUTCOMES},
            "regions": {g: sum(r["region"] == g for r in rows) for g in "ABCD"},
            "region_definition": "Fig. 7.8/7.9: A success passing below the pursuer, C success "
@@ -176,7 +180,8 @@ def _draw_trajectories(rows: list, sc: Scenario, cfg: PlannerConfig, path: Path)
         ax.set_ylabel("x2 (m)")
         drawn[key] = {"x1": r0["x1"], "x2": r0["x2"], "outcome": r.outcome,
                       "min_separation_m": r.min_separation_m}
-    axes.flat[0].legend(fontsize=7, loc="upper right")
+    if axes.flat[0].lines:
+        axes.flat[0].legend(fontsize=7, loc="upper right")
     fig.suptitle("Fig. 7.9-like trajectories from representative starts")
     fig.tight_layout()
     fig.savefig(path)
