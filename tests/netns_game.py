@@ -15,9 +15,13 @@ DEPLOY = ROOT / "deploy"
 
 
 def write_graph(path: Path, addr_sim: str, addr_upd: str, x0=(-5.0, 5.0),
-                time_limit: float = 60.0) -> Path:
-    """deploy/two-computer.toml with sim-host at addr_sim and update-host at addr_upd."""
+                time_limit: float = 60.0, evader_on: str = "sim-host") -> Path:
+    """deploy/two-computer.toml with sim-host at addr_sim and update-host at addr_upd (and
+    the evader on `evader_on`)."""
     text = (DEPLOY / "two-computer.toml").read_text()
+    evader = 'name = "evader"\nmachine = "sim-host"'
+    assert evader in text
+    text = text.replace(evader, f'name = "evader"\nmachine = "{evader_on}"')
     text = (text.replace("tcp/127.0.0.1:7447", f"tcp/{addr_sim}:7447")
                 .replace("tcp/127.0.0.1:7448", f"tcp/{addr_upd}:7448")
                 .replace("x0 = [2.0, 0.0]", f"x0 = [{x0[0]}, {x0[1]}]")

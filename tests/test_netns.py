@@ -6,7 +6,8 @@ each machine's `swerve launch` runs inside its namespace (`ip netns exec`).
 The three games run at the same time (their namespaces have unique names, so they never
 meet), to keep the module near one game's wall time:
   cut     a veth pair; update-host's monotonic clock 5 s ahead (a time namespace: real machines
-          do not share a clock); the link cut for 3 s mid-game (`ip link set ... down`)
+          do not share a clock) and the evader on update-host too (its d crosses the link);
+          the link cut for 3 s mid-game (`ip link set ... down`)
   delay   20 ms +- 5 ms each way
   loss    5 % of the packets each way
 The routers' link lease is 1 s (services/bus.session_config's lease_ms, the default of every
@@ -45,7 +46,8 @@ def games(tmp_path_factory):
         try:
             with NetnsPair(kind or shaped, seed=7, **link) as pair:
                 graph = write_graph(out / "graph.toml", pair.addr_a, pair.addr_b, x0=x0,
-                                    time_limit=60.0)
+                                    time_limit=60.0,
+                                    evader_on="update-host" if name == "cut" else "sim-host")
                 results[name] = play(pair, graph, out, ready_timeout=120.0, timeout=240.0,
                                      clock_offset_s=CLOCK_OFFSET_S if name == "cut" else 0,
                                      cut_at=cut)
@@ -88,6 +90,9 @@ def test_two_namespaces_capture_through_a_cut_link_and_report_the_outage(games):
     assert "link to sim-host lost at" in r.out["update-host"]
     assert r.out["sim-host"].count("sim-host: sees control-update") >= 2  # back after the cut
     assert rep["missing_stats"] == [] and rep["update_ms"]["n"] > 5
+    # the plant holds the evader's last d through the cut and counts it stale by its own
+    # clock (the evader's stamps are 5 s ahead: judged by them, d would never be stale)
+    assert rep["stale_inputs"]["d"] >= 10 and rep["stale_inputs"]["u"] <= 5, rep["stale_inputs"]
 
 
 def test_clock_offset_is_estimated_and_latencies_are_corrected(games):
@@ -97,10 +102,10 @@ def test_clock_offset_is_estimated_and_latencies_are_corrected(games):
     off = rep["clock_offset_ms"]["update-host"]
     assert abs(off["offset_ms"] - CLOCK_OFFSET_S * 1e3) < max(20.0, off["rtt_ms"]), off
     err = off["rtt_ms"] / 2 + 0.5  # the offset is known to half the probe's round trip
-    for key in ("partition@pursuer", "estimate@control-update"):
+    for key in ("partition@pursuer", "estimate@control-update", "d@plant", "truth@evader"):
         raw = rep["latency_ms"][key]["p50"]
         fixed = rep["latency_corrected_ms"][key]["p50"]
-        sign = 1 if key == "estimate@control-update" else -1  # which clock is ahead
+        sign = 1 if key in ("estimate@control-update", "truth@evader") else -1  # which clock
         assert sign * raw > 4000 and -err < fixed < 200, (key, raw, fixed)
 
 

@@ -70,11 +70,14 @@ def run(cfg: dict, stop: threading.Event) -> int:
         for k in range(k0, steps):
             with lock:
                 um, dm = latest["u"], latest["d"]
+                arrived = {"u": latest.get("u_at"), "d": latest.get("d_at")}
             now = time.monotonic()
             u = um.u if um else 0.0
             d = dm.d if dm else 0.0
-            for name, m in (("u", um), ("d", dm)):
-                if m is None or now - m.hdr.t_mono > 2 * dT:
+            # by this machine's clock (the arrival): a sender on another machine stamps with
+            # its own monotonic clock, which is not ours (issue 14 item 5)
+            for name in ("u", "d"):
+                if arrived[name] is None or now - arrived[name] > 2 * dT:
                     stale[name] += 1
             bus.publish("truth", lambda h: M.PlantTruth(h, t, float(x[0]), float(x[1]), u, d))
             z = x + rng.normal(0.0, zeta_std, 2)
@@ -102,3 +105,4 @@ def run(cfg: dict, stop: threading.Event) -> int:
 def _store(lock, latest, key, msg) -> None:
     with lock:
         latest[key] = msg
+        latest[f"{key}_at"] = time.monotonic()
