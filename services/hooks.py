@@ -87,15 +87,19 @@ class Launch:
         return sorted({n.machine for n in self.graph.nodes} - {self.machine})
 
     def wait_remote(self, timeout: float) -> list[str]:
-        """Wait for the final stats of every node on another machine and of the other
-        launchers; returns the names still missing."""
+        """Wait for the final stats of every node on another machine and for the shares of
+        the launchers that ran them; returns what is still missing (node names, and
+        "launch-<machine>" for a share that never came)."""
         mine = {n.name for n in self.graph.nodes_on(self.machine)}
-        need = [n.name for n in self.graph.nodes if n.name not in mine] + \
-            [f"launch-{m}" for m in self.others()]
+        need = [n.name for n in self.graph.nodes if n.name not in mine]
         end = time.monotonic() + timeout
         while True:
-            have = set(self.remote) | {k.split(":", 1)[0] for k in self.remote}  # --node shares
-            missing = [n for n in need if n not in have]
+            # a share ("launch-<m>", or "launch-<m>:<node>" per --node launch) names its nodes
+            covered = {n for k, sh in list(self.remote.items()) if k.startswith("launch-")
+                       for n in sh.get("nodes", [])}
+            missing = [n for n in need if n not in self.remote]
+            missing += sorted({f"launch-{self.graph.node(n).machine}" for n in need
+                               if n not in covered})
             if not missing or time.monotonic() > end:
                 return missing
             time.sleep(0.1)

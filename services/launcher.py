@@ -268,7 +268,8 @@ def send_share(L: Launch) -> None:
         st = read_stats(L.run_dir, n.name)
         if st:
             L.bus.publish_stats(n.name, st)
-    share = {"machine": L.machine, "restarts": {p.name: p.restarts for p in L.sup.procs},
+    share = {"machine": L.machine, "nodes": [n.name for n in L.local],
+             "restarts": {p.name: p.restarts for p in L.sup.procs},
              "failed": list(L.sup.failed), "reason": L.reason or L.sup.reason(),
              **(L.peers.summary() if L.peers is not None else {})}
     # one share per launch: a machine run as `--node` launches sends one per node
