@@ -180,7 +180,7 @@ def _draw_trajectories(rows: list, sc: Scenario, cfg: PlannerConfig, path: Path)
         ax.set_ylabel("x2 (m)")
         drawn[key] = {"x1": r0["x1"], "x2": r0["x2"], "outcome": r.outcome,
                       "min_separation_m": r.min_separation_m}
-    if axes.flat[0].lines:
+    if axes.flat[0].get_legend_handles_labels()[0]:  # panel (a) may have no start
         axes.flat[0].legend(fontsize=7, loc="upper right")
     fig.suptitle("Fig. 7.9-like trajectories from representative starts")
     fig.tight_layout()
