@@ -22,6 +22,7 @@ GAME_DEFAULTS = {spec.name: spec.default for spec in PURSUIT.params}
 
 from .graph_loader import find_graph, shipped_names
 from .logs import DEFAULT_LEVEL, LEVELS
+from .recording_cli import add_launch_options, sidecars
 from .usage import OneLineParser as _Parser
 from .usage import UsageError
 
@@ -171,6 +172,7 @@ def _build() -> argparse.ArgumentParser:
                      f"faster, <= 12 ({_d('speedup', 'left-turn')})")
     run.add_argument("--turn-x1", type=float, help="left-turn: where the pursuer turns (m), in "
                      f"[0.5, 5.35] ({_d('turn_x1', 'left-turn')} in [4.5, 5.35])")
+    add_launch_options(run)  # --record FILE.mcap, --foxglove [PORT] (issue 15)
     ex = sub.add_parser("experiment", help="batch experiments (no wall clock)",
                         description="Batch experiments: each has its own options "
                         "(`swerve experiment NAME --help`).")
@@ -210,6 +212,7 @@ def _build() -> argparse.ArgumentParser:
                     "machine's router if one runs)")
     la.add_argument("--secure", type=Path, metavar="DIR",
                     help="mutual TLS + the graph's access control (DIR: swerve certs)")
+    add_launch_options(la)
     svc = sub.add_parser("service", help="run one service process",
                          description="One node of a game as a process (the launcher starts "
                          "these; run by hand for a node on a machine of its own).")
@@ -405,7 +408,7 @@ def _run(args) -> int:
     g = load_graph(path, overrides, node_overrides)
     code, run_dir = run(g, args.out, args.headless,
                         ready_timeout=120.0 if scenario == "left-turn" else 300.0,
-                        secure=args.secure)
+                        secure=args.secure, sidecars=sidecars(args))
     line = outcome_line(run_dir, scenario)
     if line:  # else not started; the reason is already on stderr
         print(line)
@@ -423,7 +426,7 @@ def _only_for(args, scenario: str, names: tuple) -> None:
 # command that is not its own: experiment static-game|nash|fuzzy (Ch. 2.2-4), experiment
 # time-to-capture (Sec. 6.5.2), experiment sensors (Ch. 8), cricket-sim and check-hw (Ch. 7).
 SUBCOMMAND_MODULES = ("experiments_early", "experiment_ttc", "experiment_sensors", "hw_tools",
-                      "certs")
+                      "certs", "recording_cli")
 
 
 def _log_level(argv: list[str]) -> list[str]:
@@ -516,7 +519,8 @@ def _main(argv: list[str]) -> int:
                                  f"(0, 86400] s")
             g = load_graph(find_graph(args.graph))
             return launch(g, args.machine, args.out, ready_timeout=args.ready_timeout,
-                          node=args.node, secure=args.secure)[0]
+                          node=args.node, secure=args.secure,
+                          sidecars=sidecars(args))[0]
         elif args.cmd == "service":
             from .service import run_service
             if args.config is None:

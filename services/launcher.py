@@ -19,6 +19,7 @@ from ..common import messages as M
 from ..common.graph import Graph
 from .graph_loader import on_this_machine
 from .hooks import Hooks, Launch, alive_name
+from .sidecars import Sidecars
 from .estop import stop_robots_now
 from .failsafe import fresh_out, new_run_dir
 from .peers import Peers, correct_latencies, crossing_topics, merge_outages
@@ -38,7 +39,8 @@ def scenario_hooks(name: str) -> Hooks:
 
 def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool = True,
            ready_timeout: float = 120.0, run_mode: bool = False,
-           node: str | None = None, secure: str | Path | None = None) -> tuple[int, Path]:
+           node: str | None = None, secure: str | Path | None = None,
+           sidecars: Sidecars | None = None) -> tuple[int, Path]:
     """One machine's share of graph `g`: a Zenoh router on its endpoints, its nodes as
     supervised client processes; the starting machine referees and reports. `run_mode` is
     `swerve run` (one machine, the launcher's bus named "launcher", pids.json and bus.json
@@ -91,7 +93,9 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     L.stop, restore_signals = catch_stop_signals()
     result, missing = None, []
     referee = machine == g.start_on and node is None
+    side = sidecars or Sidecars()  # --record / --foxglove (services/sidecars)
     try:
+        side.start(local[0], g.game, run_dir)
         L.deadline = time.monotonic() + ready_timeout
         if not hooks.start(L):
             return EXIT_NOT_READY, run_dir
@@ -124,6 +128,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         if L.peers is not None:
             L.peers.watch(crossing_topics(g, machine))
         code = wait_for_game(L, hooks, referee, ready_timeout)
+        if code is None and not side.wait_ready(L.bus, L.deadline, L.stop):
+            code = EXIT_NOT_READY  # (the line on stderr is said)
         if code is not None:
             return code, run_dir
         if run_mode:  # from now on pids.json is kept current (fault-injection tests)
@@ -143,6 +149,7 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         L.sup.wait_exit(hooks.finish_nodes(L))
     finally:
         hooks.stop(L)
+        side.stop()  # after the nodes: the recording has their last messages
         if L.peers is not None:
             L.peers.settle(final=True)
         if not referee and L.started.is_set() and L.bus is not None:
@@ -378,8 +385,10 @@ def finish_report(run_dir: Path, code: int, interrupted: bool, reason: str | Non
 
 
 def run(g: Graph, out: str | Path | None = None, headless: bool = False,
-        ready_timeout: float = 300.0, secure: str | Path | None = None) -> tuple[int, Path]:
+        ready_timeout: float = 300.0, secure: str | Path | None = None,
+        sidecars: Sidecars | None = None) -> tuple[int, Path]:
     """`swerve run`: every node of `g` on this machine, on a free loopback port (tls/ with
     `secure`), under a fresh game id (concurrent runs never collide)."""
     g = on_this_machine(g, free_port(), proto="tls" if secure is not None else "tcp")
-    return launch(g, g.start_on, out, headless, ready_timeout, run_mode=True, secure=secure)
+    return launch(g, g.start_on, out, headless, ready_timeout, run_mode=True, secure=secure,
+                  sidecars=sidecars)

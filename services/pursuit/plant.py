@@ -85,12 +85,15 @@ def run(cfg: dict, stop: threading.Event) -> int:
             if float(np.hypot(*x)) <= game.l:
                 captured = True
                 break
-            if not pacer.wait(stop):
-                break
-            x = rk4_hold(dyn, x, u, d, dT, int(p["substeps"]))
-            t = (k + 1) * dT
+            # the next state and the periodic stats before the wait, so the truth goes out
+            # right at its deadline (its stamp is the tick: an offline report recovers the
+            # tick jitter from the recorded stamps, services/recording_report)
+            x_next = rk4_hold(dyn, x, u, d, dT, int(p["substeps"]))
             if (k + 1) % max(1, int(round(1.0 / dT))) == 0:
                 write_stats(cfg["out"], "plant", stats())
+            if not pacer.wait(stop):
+                break
+            x, t = x_next, (k + 1) * dT
         detail = {"captured": captured, "t": t, "x": [float(x[0]), float(x[1])]}
         if captured:
             bus.publish("event", lambda h: M.GameEvent(h, "capture", detail))
