@@ -122,10 +122,9 @@ class Recorder:
     """Records every message of game `game` reachable through `bus_cfg` into `path`."""
 
     def __init__(self, bus_cfg: dict, game: str, path: Path) -> None:
-        import zenoh
+        from .topics import open_session
 
-        from .bus import session_config
-
+        self.session = open_session(bus_cfg)  # NoLiveGame when the router cannot be reached
         self.game = game
         self.prefix = f"swerve/{game}/"
         self.counts: dict[str, TopicCount] = {}
@@ -134,7 +133,6 @@ class Recorder:
         self.shift_ns = time.time_ns() - time.monotonic_ns()  # monotonic -> wall, fixed once
         self.sink = McapSink(path, {"game": game, "mono_to_wall_ns": self.shift_ns,
                                     "schema_version": M.SCHEMA})
-        self.session = zenoh.open(session_config(**bus_cfg))
         self._sub = self.session.declare_subscriber(f"{self.prefix}**", self._on_sample)
         self._token = self.session.liveliness().declare_token(f"{self.prefix}alive/"
                                                               f"{READY_TOKEN}")
