@@ -43,10 +43,22 @@ class RecordingError(SwerveError, ValueError):
     """A file that is not a readable Swerve MCAP recording."""
 
 
-def topic_type(topic: str) -> type:
-    """The message type of a topic (its last part, as the bus's QoS table has it)."""
+def topic_qos(topic: str) -> tuple:
+    """(type, congestion control, priority, express) of a topic as the bus has it (its last
+    part names it); a node's final counts on `<scope>stats/<name>` are GameEvents like
+    `event`. KeyError for a topic the bus does not know."""
     from .bus import Bus
-    return Bus.qos(topic)[0]
+    try:
+        return Bus.qos(topic)
+    except KeyError:
+        parts = topic.split("/")
+        if len(parts) >= 2 and parts[-2] == "stats":
+            return Bus.qos("event")
+        raise
+
+
+def topic_type(topic: str) -> type:
+    return topic_qos(topic)[0]
 
 
 @dataclass

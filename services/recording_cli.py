@@ -103,7 +103,7 @@ def _build() -> argparse.ArgumentParser:
     ap = _Parser(prog="swerve")
     sub = ap.add_subparsers(dest="cmd", parser_class=_Parser)
     rec = sub.add_parser("record", help="record a running game into an MCAP file")
-    rec.add_argument("file", type=Path, metavar="FILE.mcap")
+    rec.add_argument("file", type=Path, metavar="FILE.mcap", help="the new recording")
     _target_args(rec)
     rec.add_argument("--until", choices=("end", "signal"), default="end",
                      help="end: stop 1 s after the game's end event; signal: only on "
@@ -120,7 +120,7 @@ def _build() -> argparse.ArgumentParser:
     ech.add_argument("--count", type=_count, help="stop after N messages")
     ech.add_argument("--duration", type=_positive(86400.0), help="stop after S seconds")
     rep = sub.add_parser("replay", help="republish a recording at its recorded pace")
-    rep.add_argument("file", type=Path, metavar="FILE.mcap")
+    rep.add_argument("file", type=Path, metavar="FILE.mcap", help="a recording")
     rep.add_argument("--connect", help="publish through this router (tcp/HOST:PORT)")
     rep.add_argument("--listen", help="be the router, listening here (tcp/HOST:PORT)")
     rep.add_argument("--game", help="the game id to publish under (default: the recorded one)")
@@ -134,12 +134,15 @@ def _build() -> argparse.ArgumentParser:
                      help="longest wait for --wait-for")
     rpt = sub.add_parser("report", help="latency/jitter report and timing picture of a "
                          "recording")
-    rpt.add_argument("file", type=Path, metavar="FILE.mcap")
-    rpt.add_argument("--out", type=Path, required=True)
+    rpt.add_argument("file", type=Path, metavar="FILE.mcap", help="a recording")
+    rpt.add_argument("--out", type=Path, required=True,
+                     help="new or empty folder for report.json and timing.png")
     fox = sub.add_parser("foxglove", help="serve a live Foxglove view of a running game")
     _target_args(fox)
     fox.add_argument("--port", type=_port, default=8765, help="WebSocket port (0: any)")
-    fox.add_argument("--until", choices=("end", "signal"), default="end")
+    fox.add_argument("--until", choices=("end", "signal"), default="end",
+                     help="end: stop 0.5 s after the game's end event; signal: only on "
+                          "SIGINT/SIGTERM")
     return ap
 
 

@@ -76,7 +76,7 @@ def replay(rec: Recording, session, game: str, speed: float = 1.0,
            topics: list[str] | None = None, stop: threading.Event | None = None) -> dict:
     """Publish the selected messages of `rec` under game `game` at the recorded pace / speed;
     returns {"published": {topic: n}, "late_ms_max": ..., "seconds": ...}."""
-    from .bus import Bus
+    from .recording import topic_qos
 
     if not speed > 0:
         raise ReplayError(f"--speed {speed:g} must be positive")
@@ -112,7 +112,7 @@ def replay(rec: Recording, session, game: str, speed: float = 1.0,
                       **extra)
         pub = pubs.get(m.topic)
         if pub is None:
-            _, cc, prio, express = Bus.qos(m.topic)
+            _, cc, prio, express = topic_qos(m.topic)
             pub = pubs[m.topic] = session.declare_publisher(
                 f"swerve/{game}/{m.topic}", congestion_control=cc, priority=prio,
                 express=express)

@@ -88,12 +88,12 @@ def pick_game(session, game: str | None) -> str:
 
 def decode_sample(prefix: str, sample):
     """(topic, message) of a sample, MessageError when it does not decode."""
-    from .bus import Bus
+    from .recording import topic_type
 
     key = str(sample.key_expr)
     topic = key[len(prefix):] if key.startswith(prefix) else key
     try:
-        typ = Bus.qos(topic)[0]
+        typ = topic_type(topic)
     except KeyError:
         raise MessageError(f"unknown topic {topic!r}") from None
     return topic, M.decode(sample.payload.to_bytes(), typ)

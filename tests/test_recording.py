@@ -174,3 +174,41 @@ def test_pacer_jitter_recovers_the_ticks():
     s2 = [t0, t0 + 0.1, t0 + 0.2 + 0.35, t0 + 0.6, t0 + 0.7]
     j, misses = pacer_jitter(s2, dT)
     assert misses == 3 and len(j) == 4 and abs(j[1] - 50.0) < 1e-6 and abs(j[2]) < 1e-6
+
+
+@pytest.mark.parametrize("argv", [
+    ["record", "x.txt", "--connect", "tcp/127.0.0.1:7447"],
+    ["record", "EXISTS", "--connect", "tcp/127.0.0.1:7447"],
+    ["record", "y.mcap"],
+    ["record", "y.mcap", "--run", "NOWHERE"],
+    ["record", "y.mcap", "--connect", "nonsense"],
+    ["record", "y.mcap", "--connect", "tcp/127.0.0.1:7447", "--duration", "-1"],
+    ["topics", "--connect", "tcp/127.0.0.1:7447", "--duration", "0"],
+    ["echo", "truth"],
+    ["echo", "truth", "--connect", "tcp/127.0.0.1:7447", "--count", "0"],
+    ["replay", "EXISTS"],
+    ["replay", "EXISTS", "--connect", "tcp/127.0.0.1:7447", "--listen", "tcp/127.0.0.1:1"],
+    ["replay", "NOWHERE.mcap", "--connect", "tcp/127.0.0.1:7447"],
+    ["replay", "EXISTS", "--connect", "tcp/127.0.0.1:7447", "--speed", "0"],
+    ["report", "NOWHERE.mcap", "--out", "OUT"],
+    ["report", "EXISTS", "--out", "EXISTS"],
+    ["report", "EXISTS"],
+    ["foxglove", "--connect", "tcp/127.0.0.1:7447", "--port", "70000"],
+    ["run", "--record", "EXISTS"],
+    ["run", "--record", "z.txt"],
+    ["run", "--foxglove", "-5"],
+    ["launch", "deploy/one-machine.toml", "--machine", "sim-host", "--record", "EXISTS"],
+])
+def test_bad_input_is_one_line_and_exit_2(argv, tmp_path, capsys):
+    from swerve.services.cli import main
+
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"junk")  # exists, and is no recording
+    from swerve.services.graph_loader import SHIPPED
+
+    sub = {"EXISTS": str(bad), "deploy/one-machine.toml": str(SHIPPED["pursuit"]), "NOWHERE": str(tmp_path / "nowhere"),
+           "NOWHERE.mcap": str(tmp_path / "nowhere.mcap"), "OUT": str(tmp_path / "out")}
+    argv = [sub.get(a, a.replace("y.mcap", str(tmp_path / "y.mcap"))) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("swerve: error:"), err
