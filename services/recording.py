@@ -29,6 +29,7 @@ from pathlib import Path
 from ..common import messages as M
 from ..common.errors import MessageError, SwerveError
 from ..common.msgjson import json_schema, to_json
+from .topics import open_session, topic_type
 
 log = logging.getLogger("swerve.recording")
 
@@ -41,24 +42,6 @@ READY_TOKEN = "recorder"  # liveliness name under the game once the subscription
 
 class RecordingError(SwerveError, ValueError):
     """A file that is not a readable Swerve MCAP recording."""
-
-
-def topic_qos(topic: str) -> tuple:
-    """(type, congestion control, priority, express) of a topic as the bus has it (its last
-    part names it); a node's final counts on `<scope>stats/<name>` are GameEvents like
-    `event`. KeyError for a topic the bus does not know."""
-    from .bus import Bus
-    try:
-        return Bus.qos(topic)
-    except KeyError:
-        parts = topic.split("/")
-        if len(parts) >= 2 and parts[-2] == "stats":
-            return Bus.qos("event")
-        raise
-
-
-def topic_type(topic: str) -> type:
-    return topic_qos(topic)[0]
 
 
 @dataclass
@@ -134,8 +117,6 @@ class Recorder:
     """Records every message of game `game` reachable through `bus_cfg` into `path`."""
 
     def __init__(self, bus_cfg: dict, game: str, path: Path) -> None:
-        from .topics import open_session
-
         self.session = open_session(bus_cfg)  # NoLiveGame when the router cannot be reached
         self.game = game
         self.prefix = f"swerve/{game}/"

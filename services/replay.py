@@ -76,7 +76,7 @@ def replay(rec: Recording, session, game: str, speed: float = 1.0,
            topics: list[str] | None = None, stop: threading.Event | None = None) -> dict:
     """Publish the selected messages of `rec` under game `game` at the recorded pace / speed;
     returns {"published": {topic: n}, "late_ms_max": ..., "seconds": ...}."""
-    from .recording import topic_qos
+    from .topics import topic_qos
 
     if not speed > 0:
         raise ReplayError(f"--speed {speed:g} must be positive")

@@ -86,10 +86,26 @@ def pick_game(session, game: str | None) -> str:
     return games[0]
 
 
+def topic_qos(topic: str) -> tuple:
+    """(type, congestion control, priority, express) of a topic as the bus has it (its last
+    part names it); a node's final counts on `<scope>stats/<name>` are GameEvents like
+    `event`. KeyError for a topic the bus does not know."""
+    from .bus import Bus
+    try:
+        return Bus.qos(topic)
+    except KeyError:
+        parts = topic.split("/")
+        if len(parts) >= 2 and parts[-2] == "stats":
+            return Bus.qos("event")
+        raise
+
+
+def topic_type(topic: str) -> type:
+    return topic_qos(topic)[0]
+
+
 def decode_sample(prefix: str, sample):
     """(topic, message) of a sample, MessageError when it does not decode."""
-    from .recording import topic_type
-
     key = str(sample.key_expr)
     topic = key[len(prefix):] if key.startswith(prefix) else key
     try:
