@@ -36,24 +36,21 @@ def _positive(hi: float):
     return conv
 
 
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"{v} is out of range [0, 65535] (0: any free port)")
-    return v
+def _integer(lo: int, hi: int, note: str = ""):
+    """An argparse type: an integer in [lo, hi]."""
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{v} is out of range [{lo}, {hi}]{note}")
+        return v
+    return conv
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 1 <= v <= 10**9:
-        raise argparse.ArgumentTypeError(f"{v} is out of range [1, 1e9]")
-    return v
+_port = _integer(0, 65535, " (0: any free port)")
+_count = _integer(1, 10**9)
 
 
 def new_mcap(path: Path, flag: str) -> Path:
@@ -155,26 +152,28 @@ def _stop_event():
     return stop
 
 
-def _target(a):
-    from .topics import target
+def _target(a, resolve: bool = False):
+    """(bus config, game) of --run/--connect/--game; `resolve`: the one live game when none
+    was named (NoLiveGame: exit 4)."""
+    from .topics import open_session, pick_game, target
     cfg, game = target(a.run, a.connect)
-    return cfg, a.game or game
+    game = a.game or game
+    if resolve and game is None:
+        s = open_session(cfg)
+        try:
+            game = pick_game(s, None)
+        finally:
+            s.close()
+    return cfg, game
 
 
 def _record(a) -> int:
     import time
 
     from .recording import Recorder
-    from .topics import open_session, pick_game
 
     new_mcap(a.file, "FILE.mcap")
-    cfg, game = _target(a)
-    if game is None:
-        s = open_session(cfg)
-        try:
-            game = pick_game(s, None)
-        finally:
-            s.close()
+    cfg, game = _target(a, resolve=True)
     stop = _stop_event()
     rec = Recorder(cfg, game, a.file)
     end = None if a.duration is None else time.monotonic() + a.duration
@@ -244,15 +243,8 @@ def _report(a) -> int:
 
 def _foxglove(a) -> int:
     from .live_view import serve
-    from .topics import open_session, pick_game
 
-    cfg, game = _target(a)
-    if game is None:
-        s = open_session(cfg)
-        try:
-            game = pick_game(s, None)
-        finally:
-            s.close()
+    cfg, game = _target(a, resolve=True)
     stop = _stop_event()
     sent = serve(cfg, game, a.port, stop, until_end=a.until == "end")
     print(f"served {json.dumps(sent, sort_keys=True)}")
