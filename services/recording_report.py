@@ -22,11 +22,11 @@ DIR/timing.png: per-topic latency over the game, and the estimate -> partition t
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..common.versions import ACCEPT, VersionGate, unpack
 from .recording import Recording
+from .report_json import write
 from .runtime import summary
 
 
@@ -185,6 +185,6 @@ def draw_timing(rec: Recording, out: Path) -> None:
 def write_report(rec: Recording, out_dir: Path) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     rep = offline_report(rec)
-    (out_dir / "report.json").write_text(json.dumps(rep, indent=1, default=float))
+    write(out_dir / "report.json", rep)  # rounded as the live report.json is
     draw_timing(rec, out_dir / "timing.png")
     return rep

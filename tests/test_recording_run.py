@@ -13,6 +13,7 @@ import pytest
 
 from swerve.services.recording import Recorder, read_recording
 from swerve.services.recording_report import offline_report
+from swerve.services.report_json import tidy
 from swerve.services.supervisor import free_port
 from swerve.services.topics import NoLiveGame
 
@@ -52,7 +53,7 @@ def test_recording_has_every_message_and_the_offline_report_agrees(recorded):
         assert n >= 0.97 * sent, topic
     assert set(live) >= set(off) - {"source"}  # the live report's keys
     # the control update's own times travel in the partitions: identical
-    assert off["update_ms"] == live["update_ms"]
+    assert tidy(off)["update_ms"] == live["update_ms"]  # (report.json is rounded)
     e2e_l, e2e_o = live["e2e_estimate_to_partition_ms"], off["e2e_estimate_to_partition_ms"]
     assert e2e_o["n"] == e2e_l["n"] > 3
     assert abs(e2e_o["p50"] - e2e_l["p50"]) < max(2.0, 0.25 * e2e_l["p50"]), (e2e_l, e2e_o)
