@@ -56,6 +56,8 @@ def publish_game(bus, n=60, period=0.0):
     return sent
 
 
+@pytest.mark.e2e  # Zenoh's runtime threads stay in this process: kept out of the fast tier,
+# whose later tests fork (a fork while one of them holds a lock can hang the child)
 def test_recording_has_every_message_exactly(router, tmp_path):
     path = tmp_path / "g.mcap"
     rec = Recorder(client(router), GAME, path)
