@@ -126,3 +126,18 @@ def test_cli_static_game(tmp_path):
     # a non-empty --out: one line, exit 2
     p = run_cli(["experiment", "static-game", "--out", str(out)])
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_highs_backend_is_quiet_and_public():
+    """The default backend is highspy's public `Highs` (no private `_core` names) and prints no
+    banner: a command's stdout carries only its own result line."""
+    import inspect
+
+    from swerve.common.games import matrix
+
+    assert "_core" not in inspect.getsource(matrix)
+    code = ("from swerve.common.games.matrix import saddle; "
+            "s = saddle([[0.0, 1.0], [1.0, 0.0]], 'highs'); print(round(s.value, 6))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout == "0.5\n"

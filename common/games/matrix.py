@@ -15,10 +15,11 @@ written for rows: Eq. 2.9's max 1'y s.t. A'y <= 1 is the row-minimiser's LP.)
   primal one (the row duals), so one LP solve gives both: y* = y~ / V_p, z* = z~ / V_d,
   V_m(B) = 1 / V_p - c.
 
-LP backends (both HiGHS, the same model): "linprog" is scipy.optimize.linprog(method="highs");
-"highs" calls HiGHS through highspy with one reused solver object -- the same solve without
-linprog's ~1 ms per call of option validation and input checking, which is what makes one
-Ch. 3-sized LP cost ~0.1 ms (tests/bench/bench_matrix_lp.py measures both in the same run).
+LP backends (both HiGHS, the same model, public APIs only): "linprog" is
+scipy.optimize.linprog(method="highs"); "highs" passes the model to highspy's public `Highs`
+class with one reused solver object -- the same solve without linprog's per-call option
+validation and input checking (1-4 ms per call here, over the 1 ms target), so one Ch. 3-sized
+LP costs ~0.2 ms (tests/bench/bench_matrix_lp.py measures both in the same run).
 """
 
 from __future__ import annotations
@@ -80,43 +81,48 @@ def security_levels(B) -> Security:
     return Security(upper, lower, rows, cols)
 
 
-_HIGHS = None  # one reused HiGHS object (the solver itself keeps no state between passModel)
+_HIGHS = None  # one reused solver object (HiGHS keeps no state between passModel calls)
 
 
 def _highs():
+    """highspy's public `Highs`, quiet: HiGHS prints its banner to the process's stdout when
+    the constructor installs its callback (`enableCallbacks`), before output_flag could be set
+    from outside -- so the one override switches output off first."""
     global _HIGHS
     if _HIGHS is None:
-        from highspy import _core
-        # the compiled solver class: highspy.Highs (its Python subclass) prints a banner to the
-        # process's stdout on construction, before output_flag can be switched off
-        h = _core._Highs()
-        h.setOptionValue("output_flag", False)
-        _HIGHS = h
+        import highspy
+
+        class _QuietHighs(highspy.Highs):
+            def enableCallbacks(self) -> None:
+                self.setOptionValue("output_flag", False)
+                super().enableCallbacks()
+
+        _HIGHS = _QuietHighs()
     return _HIGHS
 
 
 def _lp_highs(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from highspy import _core
+    import highspy
 
     m, n = A.shape
-    lp = _core.HighsLp()
+    lp = highspy.HighsLp()
     lp.num_col_ = m
     lp.num_row_ = n
-    lp.sense_ = _core.ObjSense.kMaximize
+    lp.sense_ = highspy.ObjSense.kMaximize
     lp.col_cost_ = np.ones(m)
     lp.col_lower_ = np.zeros(m)
     lp.col_upper_ = np.full(m, math.inf)
     lp.row_lower_ = np.full(n, -math.inf)
     lp.row_upper_ = np.ones(n)
     # the constraint matrix is A' (n x m); column i of A' (variable y~_i) is row i of A
-    lp.a_matrix_.format_ = _core.MatrixFormat.kColwise
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
     lp.a_matrix_.start_ = np.arange(0, m * n + 1, n, dtype=np.int32)
     lp.a_matrix_.index_ = np.tile(np.arange(n, dtype=np.int32), m)
     lp.a_matrix_.value_ = np.ascontiguousarray(A).reshape(-1)
     h = _highs()
     h.passModel(lp)
     h.run()
-    if h.getModelStatus() != _core.HighsModelStatus.kOptimal:
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         raise SolverError(f"HiGHS: {h.modelStatusToString(h.getModelStatus())}")
     sol = h.getSolution()
     # row duals of a maximisation: d objective / d row bound >= 0, the dual LP's z~

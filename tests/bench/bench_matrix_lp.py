@@ -1,6 +1,7 @@
 """One LP of the Ch. 3 size (a 2 x 2 game: accelerate or coast for each agent) and of the
 Sec. 2.2 size (3 x 3), through both HiGHS backends of common/games/matrix.saddle in the same
-run: highspy with a reused solver object, and scipy.optimize.linprog(method="highs").
+run, public APIs only: highspy's `Highs` class with a reused solver object, and
+scipy.optimize.linprog(method="highs").
 Medians of 2000 solves of random games after 50 warm-up solves. Target: < 1 ms median.
 Usage: python tests/bench/bench_matrix_lp.py. Writes tests/bench/out/matrix_lp.json.
 """
@@ -41,6 +42,8 @@ def main() -> None:
         res[f"{shape[0]}x{shape[1]}"] = row
         print(f"{shape[0]}x{shape[1]}: highs {row['highs']:.3f} ms, linprog {row['linprog']:.3f}"
               f" ms median (ratio {row['linprog_over_highs']:.1f}); target < 1 ms")
+    res["loadavg"] = open("/proc/loadavg").read().split()[:3]
+    print(f"load average {' '.join(res['loadavg'])}")
     OUT.mkdir(exist_ok=True)
     (OUT / "matrix_lp.json").write_text(json.dumps(res, indent=1))
 
