@@ -144,3 +144,14 @@ def test_cli_fuzzy(tmp_path):
         assert set(res[k]) >= {"games", "captured", "median_capture_s"}
         assert res[k]["games"] == 1
     assert (out / "fig4_3.png").exists() and (out / "fig4_4.png").exists()
+
+
+@pytest.mark.slow
+def test_v_star_of_the_experiment_is_finite_for_l_0_15():
+    """Sec. 4.4's l = 0.15 lies above Isaacs' threshold (0.128 at g = 0.5): V* is finite on the
+    whole experiment grid ([-10, 10]^2 at 201 nodes), so the evader plays Eq. 6.20 on V* itself
+    (the [-3, 3]^2 box of before was inf on 99.8 % of its nodes: the box edge)."""
+    vf = S.value_function()
+    assert S.GRID.bound == 10.0 and S.GRID.n == 201
+    assert vf.finite.all()
+    assert 15.0 < S.GRID.interpolate(vf.V, np.array([0.0, 1.0])) < 21.0   # 18.1 s measured

@@ -26,7 +26,10 @@ from ...common.pursuit.game import Game, Pose, evader_step, pursuer_step, to_red
 from ...common.pursuit.laws import apply_law
 
 GAME = Game(vp=2.0, ve=1.0, r=1.0, l=0.15)     # Sec. 4.4.1
-GRID = Grid(241, 3.0)                          # dx = 0.025: the capture disc spans 6 cells
+# [-10, 10]^2 at 201 nodes (dx = 0.1, the capture disc 3 cells wide): V* finite on every node
+# for l = 0.15 (V*(0, 1) = 18.1 s). The smaller [-3, 3]^2 box of before was inf on most of its
+# nodes -- the box edge, not the game (even l = 0.45 was inf on 70 % of it).
+GRID = Grid(201, 10.0)
 CONTROLS = Controls()
 DT = 0.05          # control period (s)
 SUBSTEPS = 5       # capture tested every 0.01 s (closing speed <= 3: 0.03 per sub-step)
