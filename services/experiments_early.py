@@ -32,6 +32,8 @@ def _build() -> argparse.ArgumentParser:
     na.add_argument("--sound-of", choices=("index", "speed"), default="index",
                     help="Eq. 3.28 on the speed node index x3 (as printed) or on the speed")
     na.add_argument("--speed-nodes", type=_int_at_least(2), default=11, help="n_x3, speed nodes per vehicle")
+    na.add_argument("--choice", type=_choice, action="append", default=[], metavar="KEY=VALUE",
+                    help="one open reading of Ch. 3 (README), repeatable: " + _CHOICE_HELP)
     na.add_argument("--out", type=Path, required=True,
                     help="a new or empty folder for the results")
     fz = sub.add_parser("fuzzy", help="Ch. 4: the adaptive fuzzy switched-objective pursuer")
@@ -78,6 +80,36 @@ def _int_at_least(lo: int):
     return conv
 
 
+_NUMERIC_CHOICES = {"dt": float, "substeps": int, "target": float}
+_CHOICE_HELP = ("fp_speed=v_top|speed|node|none, tp_at/tn_at/rs_at=next|now, "
+                "throttle_sound=true|false, transition=multilinear|nearest|point, "
+                "state=continuous|lattice, tie=coast|throttle|lp, dt=S, substeps=N, target=D")
+
+
+def _choice(text: str) -> tuple:
+    from ..common.games.acoustic import CHOICES
+
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"--choice is KEY=VALUE, got {text!r}")
+    if key in _NUMERIC_CHOICES:
+        try:
+            v = _NUMERIC_CHOICES[key](value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{key} needs a number, got {value!r}") from None
+        if not v > 0 or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"{key} must be > 0, got {value!r}")
+        return key, v
+    if key not in CHOICES or key == "sound_of":
+        raise argparse.ArgumentTypeError(
+            f"unknown choice {key!r}; valid: {', '.join(k for k in CHOICES if k != 'sound_of')}, "
+            f"{', '.join(_NUMERIC_CHOICES)} (and --sound-of)")
+    allowed = {str(a).lower(): a for a in CHOICES[key]}
+    if value.lower() not in allowed:
+        raise argparse.ArgumentTypeError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
+    return key, allowed[value.lower()]
+
+
 def _sweep(text: str):
     from ..common.errors import InvalidParameter
     from ..sim.games.acoustic import sweep_values
@@ -87,10 +119,11 @@ def _sweep(text: str):
         raise argparse.ArgumentTypeError(f"sweep is LO:HI:STEP, got {text!r}")
     try:
         lo, hi, step = (float(x) for x in parts)
-        return sweep_values(lo, hi, step)
     except ValueError:
         raise argparse.ArgumentTypeError(f"sweep is LO:HI:STEP of numbers, got {text!r}") from None
-    except InvalidParameter as exc:
+    try:
+        return sweep_values(lo, hi, step)
+    except InvalidParameter as exc:  # (a ValueError too: checked apart, for its own message)
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
@@ -115,7 +148,10 @@ def _nash(args) -> int:
     from ..sim.games.acoustic import SERIES, regimes, run_alphas
     from .figures_early import draw_fig3_2, draw_regimes
 
-    params = {"sound_of": args.sound_of, "speed_nodes": args.speed_nodes}
+    from ..common.games.acoustic import AcousticParams
+
+    params = {"sound_of": args.sound_of, "speed_nodes": args.speed_nodes, **dict(args.choice)}
+    AcousticParams(alpha_e=0.0, **params)   # every reading checked before any work
     t0 = time.perf_counter()
     runs = run_alphas(args.alpha_e, args.seed, **params)
     args.out.mkdir(parents=True, exist_ok=True)

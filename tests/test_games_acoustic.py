@@ -106,11 +106,13 @@ def test_draw_by_fixed_point_and_by_time_limit():
 
 
 def test_a_200_step_game_under_2_s():
+    """CPU time of this process (single-threaded work): the wall clock on the shared machine
+    measures the other jobs too (1.9 s wall for 0.09 s CPU at load 17)."""
     p = AcousticParams(alpha_e=2.12, settle=1e9, t_max=100.0)   # no draw test: all 200 steps
     play(p, np.random.default_rng(1))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     r = play(p, np.random.default_rng(1))
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     assert r.series["t"].size == 201
     assert dt < 2.0, dt
 
@@ -144,12 +146,24 @@ def test_bad_parameters_raise():
 @pytest.mark.parametrize("args", [
     ["--alpha-e", "-1"], ["--alpha-e", "nan"], ["--sweep", "1:0:0.1"], ["--sweep", "0:1:0"],
     ["--sweep", "0:1"], ["--sweep", "a:b:c"], ["--speed-nodes", "1"], ["--alpha-e"],
+    ["--alpha-e", "0.36", "-0.01"], ["--sweep", "-1:1:0.5"], ["--choice", "tie=maybe"],
+    ["--choice", "foo=1"], ["--choice", "tie"], ["--choice", "dt=0"],
+    ["--choice", "substeps=5000"],
 ])
 def test_cli_nash_bad_input(args, tmp_path):
     p = run_cli(["experiment", "nash", *args, "--out", str(tmp_path / "o")])
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()       # before any work
+
+
+def test_cli_nash_empty_sweep_says_why(tmp_path):
+    """An empty sweep (HI < LO) names the rule, not "not numbers" (InvalidParameter is a
+    ValueError too: it was caught as a parse failure before)."""
+    p = subprocess.run([*SW, "experiment", "nash", "--sweep", "1:0.5:0.1", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "lo <= hi" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
 
 
 def test_cli_nash(tmp_path):

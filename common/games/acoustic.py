@@ -43,6 +43,18 @@ from ..errors import InvalidParameter
 from .matrix import saddle
 
 OUTCOMES = ("capture", "cycle", "escape")
+# the open readings of the text and their values (AcousticParams; the first is the default)
+CHOICES = {
+    "sound_of": ("index", "speed"),
+    "fp_speed": ("v_top", "speed", "node", "none"),
+    "tp_at": ("next", "now"),
+    "tn_at": ("next", "now"),
+    "rs_at": ("next", "now"),
+    "throttle_sound": (True, False),
+    "transition": ("multilinear", "nearest", "point"),
+    "state": ("continuous", "lattice"),
+    "tie": ("coast", "throttle", "lp"),
+}
 
 
 @dataclass(frozen=True)
@@ -93,6 +105,24 @@ class AcousticParams:
     speed_nodes: int = 11           # n_x3: speed nodes on [0, max(top speed, v0)] per vehicle
     sound_of: str = "index"         # W(x3) of Eq. 3.28 on the speed node index x3 (Eq. 3.7, from
                                     # 1) as printed, or "speed": on the speed y3 itself
+    # how the one-step cost reads the text (README "Choices"; tests/bench/bench_nash_choices.py
+    # scans all of them): the defaults are the reading of session 3
+    fp_speed: str = "v_top"         # N(x3) of Eq. 3.21: beta v / v_top ("v_top"), beta v
+                                    # ("speed"), beta (x3 - 1) on the node index ("node"), or
+                                    # none ("none": P_FP = C_FP, the pursuer's speed ignored)
+    tp_at: str = "next"             # term 3 of Eq. 3.27, P_TP(u_v, x_v3, d_vr): on the next
+                                    # state ("next") or on the current one with the evader's
+                                    # control ("now", as Eq. 3.27 writes its arguments)
+    tn_at: str = "next"             # term 4, 1 - P_FP(x_r3): next or current pursuer speed
+    rs_at: str = "next"             # R_SENSE of the escape set in term 2: next or current
+    throttle_sound: bool = True     # E(d1) of Eq. 3.16 in the sound of the next state
+    transition: str = "multilinear" # O_i of Eq. 3.11: "multilinear" over the cell's corners,
+                                    # "nearest" node, or "point" (the Euler end point itself)
+    state: str = "continuous"       # the true state: "continuous", or "lattice" (snapped to
+                                    # the nearest node after each step, a chain on S)
+    tie: str = "coast"              # a pure saddle with several security strategies (Theorem
+                                    # 2): the first ("coast"), the last ("throttle"), or
+                                    # whatever vertex HiGHS returns from the LP ("lp")
     t_max: float = 200.0            # a draw at the latest then
     # draw criterion: the state (d, v_P, v_E) comes back within these of a state at least
     # `min_period` s earlier, after `settle` s
@@ -114,10 +144,12 @@ class AcousticParams:
             raise InvalidParameter("W needs 4 weights and lattice 3 positive spacings")
         if not (isinstance(self.speed_nodes, int) and 2 <= self.speed_nodes <= 10000):
             raise InvalidParameter(f"speed_nodes must be an integer >= 2, got {self.speed_nodes!r}")
-        if self.sound_of not in ("index", "speed"):
-            raise InvalidParameter(f"sound_of must be index or speed, got {self.sound_of!r}")
         if self.t_max / self.dt > 1e6:
             raise InvalidParameter("at most 1e6 game steps")
+        for name, allowed in CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise InvalidParameter(f"{name} must be one of "
+                                       f"{', '.join(map(str, allowed))}, got {getattr(self, name)!r}")
 
     @property
     def pursuer(self) -> Vehicle:
@@ -184,6 +216,12 @@ def spread(y: np.ndarray, spacing) -> tuple[np.ndarray, np.ndarray]:
     return np.array(nodes), np.array(probs)
 
 
+def snap(y: np.ndarray, spacing) -> np.ndarray:
+    """The lattice node nearest to y (Eq. 3.7-3.9)."""
+    h = np.asarray(spacing, dtype=float)
+    return np.round(np.asarray(y, dtype=float) / h) * h
+
+
 # ---------------------------------------------------------------- sensing, Eq. 3.16-3.22
 
 
@@ -202,8 +240,18 @@ def p_true_positive(d_eff, p: AcousticParams):
 
 
 def p_false_positive(v_p, p: AcousticParams):
-    """Eq. 3.21 with N(v) = beta v / v_top: from C_FP at rest to C_FP + beta at top speed."""
-    return np.minimum(1.0, p.C_FP + p.beta * np.asarray(v_p) / p.pursuer.top_speed)
+    """Eq. 3.21, P_FP = min(1, C_FP + N(x3)), N by p.fp_speed: beta v / v_top (C_FP at rest to
+    C_FP + beta at top speed), beta v, beta (x3 - 1) with x3 the speed node index, or 0."""
+    v = np.asarray(v_p, dtype=float)
+    if p.fp_speed == "v_top":
+        n = p.beta * v / p.pursuer.top_speed
+    elif p.fp_speed == "speed":
+        n = p.beta * v
+    elif p.fp_speed == "node":
+        n = p.beta * v / p.speed_step(p.pursuer)
+    else:
+        n = 0.0 * v
+    return np.minimum(1.0, p.C_FP + n)
 
 
 def sense_radius(v_p, p: AcousticParams):
@@ -220,15 +268,29 @@ def game_over(d, v_p, v_e, throttle_e, p: AcousticParams):
 # ---------------------------------------------------------------- one step, Eq. 3.27
 
 
+def next_states(y: np.ndarray, throttle: float, veh: Vehicle, p: AcousticParams):
+    """p_i(s, s', u) of Eq. 3.11 for one vehicle: the lattice nodes s' and their probabilities
+    by O_i (p.transition) around the Euler end point Y(y, dt)."""
+    end = evolve(y, throttle, 0.0, veh, p.dt, p.substeps)
+    if p.transition == "point":
+        return end[None, :], np.ones(1)
+    h = np.asarray(p.spacing(veh))
+    if p.transition == "nearest":
+        return (np.round(end / h) * h)[None, :], np.ones(1)
+    return spread(end, h)
+
+
 def value_matrix(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarray:
     """J[i, j] of Eq. 3.27 for the pursuer's pure policy u = controls[i] and the evader's
-    d = controls[j] (u2 = d2 = 0: the straight line), from the true states yp, ye."""
+    d = controls[j] (u2 = d2 = 0: the straight line), from the true states yp, ye. Terms 1-2
+    sum p(s, s', u, d) over the next states s' (Eq. 3.14); terms 3-4 on the next state or the
+    current one (p.tp_at, p.tn_at)."""
     ctl = np.asarray(p.controls, dtype=float)
     W = np.asarray(p.W, dtype=float)
     J = np.empty((ctl.size, ctl.size))
-    sp, se = p.spacing(p.pursuer), p.spacing(p.evader)
-    P_next = [spread(evolve(yp, a, 0.0, p.pursuer, p.dt, p.substeps), sp) for a in ctl]
-    E_next = [spread(evolve(ye, a, 0.0, p.evader, p.dt, p.substeps), se) for a in ctl]
+    P_next = [next_states(yp, a, p.pursuer, p) for a in ctl]
+    E_next = [next_states(ye, a, p.evader, p) for a in ctl]
+    d_now = float(np.hypot(ye[0] - yp[0], ye[1] - yp[1]))
     for i in range(ctl.size):
         np_, pp = P_next[i]
         for j in range(ctl.size):
@@ -239,25 +301,41 @@ def value_matrix(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarra
             d = np.hypot(dx, dy).ravel()
             vp = np.repeat(np_[:, 2], ne.shape[0])
             ve = np.tile(ne[:, 2], np_.shape[0])
-            de = effective_distance(d, ve, ctl[j], p)
+            th = ctl[j] if p.throttle_sound else 0.0
+            de = effective_distance(d, ve, th, p)
             cap = de < p.target
-            esc = de > sense_radius(vp, p)
+            esc = de > sense_radius(vp if p.rs_at == "next" else yp[2], p)
+            if p.tp_at == "next":
+                tp = prob @ p_true_positive(de, p)
+            else:  # P_TP(u_v, x_v3, d_vr): the current distance and speed, this step's throttle
+                tp = float(p_true_positive(effective_distance(d_now, ye[2], ctl[j], p), p))
+            if p.tn_at == "next":
+                tn = prob @ (1.0 - p_false_positive(vp, p))
+            else:
+                tn = float(1.0 - p_false_positive(yp[2], p))
             terms = np.array([
                 prob @ cap,                                   # P(s' in S_OVER,P)
                 prob @ ~esc,                                  # P(s' not in S_OVER,E)
-                prob @ p_true_positive(de, p),                # E P_TP(s')
-                prob @ (1.0 - p_false_positive(vp, p)),       # E (1 - P_FP(s'))
+                tp,                                           # P_TP
+                tn,                                           # 1 - P_FP
             ])
             J[i, j] = W @ terms
     return J
 
 
 def nash_step(yp: np.ndarray, ye: np.ndarray, p: AcousticParams, backend: str = "highs"):
-    """p* (pursuer, maximiser), q* (evader, minimiser) and the value of the one-step game."""
+    """p* (pursuer, maximiser), q* (evader, minimiser) and the value of the one-step game.
+    A pure saddle with several security strategies takes the first (coast) or the last
+    (throttle) of each player's by p.tie, or the LP's vertex (p.tie == "lp")."""
     J = value_matrix(yp, ye, p)
     # common/games/matrix: rows minimise -> rows are the evader's policies
-    s = saddle(J.T, backend=backend, pure_first=True)
-    return s.z, s.y, s.value, J, s.by_lp
+    s = saddle(J.T, backend=backend, pure_first=p.tie != "lp")
+    pstar, qstar = s.z, s.y
+    if p.tie == "throttle" and not s.by_lp:
+        pstar, qstar = np.zeros_like(pstar), np.zeros_like(qstar)
+        pstar[s.security.cols[-1]] = 1.0
+        qstar[s.security.rows[-1]] = 1.0
+    return pstar, qstar, s.value, J, s.by_lp
 
 
 # ---------------------------------------------------------------- the game, Sec. 3.3.4
@@ -297,7 +375,7 @@ def play(p: AcousticParams, rng: np.random.Generator, backend: str = "highs") ->
         t = n * p.dt
         d = float(np.hypot(ye[0] - yp[0], ye[1] - yp[1]))
         if n > 0:  # the state just reached, with the sound of the step that led to it
-            cap, esc = game_over(d, yp[2], ye[2], throttle_e, p)
+            cap, esc = game_over(d, yp[2], ye[2], throttle_e if p.throttle_sound else 0.0, p)
             if cap or esc:
                 outcome = "capture" if cap else "escape"
         if outcome is None and n < steps:
@@ -309,6 +387,7 @@ def play(p: AcousticParams, rng: np.random.Generator, backend: str = "highs") ->
         else:
             u, dd, val = math.nan, math.nan, math.nan
         th = throttle_e if throttle_e is not None else dd  # t = 0: the sound of the first step
+        th = th if p.throttle_sound else 0.0
         de = float(effective_distance(d, ye[2], th, p))
         ser["t"].append(t)
         ser["distance"].append(d)
@@ -340,6 +419,8 @@ def play(p: AcousticParams, rng: np.random.Generator, backend: str = "highs") ->
         hist.append((t, key))
         yp = evolve(yp, u, 0.0, p.pursuer, p.dt, p.substeps)
         ye = evolve(ye, dd, 0.0, p.evader, p.dt, p.substeps)
+        if p.state == "lattice":  # the game as a chain on S: the state is a lattice node
+            yp, ye = snap(yp, p.spacing(p.pursuer)), snap(ye, p.spacing(p.evader))
         throttle_e = dd
     series = {k: np.asarray(v, dtype=float) for k, v in ser.items()}
     return AcousticRun(p.alpha_e, outcome, float(series["t"][-1]), reason, period, lp, series)
