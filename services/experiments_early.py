@@ -46,6 +46,8 @@ def _build() -> argparse.ArgumentParser:
     fz.add_argument("--evader", choices=("v-star", "turn-centre"), default="v-star",
                     help="v-star: Eq. 6.20 on the project's V*; turn-centre: scripted, "
                          "heads for the pursuer's turn centre")
+    fz.add_argument("--grid", type=_int_at_least(51), default=201,
+                    help="V* grid nodes per axis on [-10, 10]^2 (odd; 201: dx 0.1)")
     fz.add_argument("--out", type=Path, required=True,
                     help="a new or empty folder for the results")
     return p
@@ -199,8 +201,13 @@ def _fuzzy(args) -> int:
         raise UsageError("--games is at most 1000")
     if args.t_max > 3600:
         raise UsageError("--t-max is at most 3600 s")
+    if args.grid > 801 or args.grid % 2 == 0:
+        raise UsageError("--grid must be odd (a node at the origin) and at most 801")
     t0 = time.perf_counter()
-    vf = S.value_function() if args.evader == "v-star" else None
+    from ..common.grid import Grid
+
+    grid = Grid(args.grid, S.GRID.bound)
+    vf = S.value_function(grid=grid) if args.evader == "v-star" else None
     solve_s = time.perf_counter() - t0
     p = FuzzyParams(sigma=args.sigma, reinf_rate_scale=args.reinf_rate_scale)
     res = S.run(args.games, args.seed, vf, p, t_max=args.t_max, evader=args.evader)
@@ -220,7 +227,9 @@ def _fuzzy(args) -> int:
         evader=args.evader, seed=args.seed, sigma=args.sigma, t_max_s=args.t_max,
         reinf_rate_scale=args.reinf_rate_scale,
         game=S.GAME.as_dict(), dt_s=S.DT,
-        v_star={"grid": S.GRID.as_dict(), "dx": S.GRID.dx, "solve_s": solve_s,
+        v_star={"grid": grid.as_dict(), "dx": grid.dx, "solve_s": solve_s,
+                "V_at_0_1": (float(grid.interpolate(vf.V, np.array([0.0, 1.0])))
+                             if vf is not None else None),
                 "finite_fraction": float(vf.finite.mean()) if vf is not None else None,
                 "kruzkov_positive_fraction": float((vf.z > 0).mean()) if vf is not None
                 else None},

@@ -9,7 +9,8 @@ import pytest
 
 from swerve.common.errors import InvalidParameter
 from swerve.common.games.acoustic import (AcousticParams, Vehicle, effective_distance, evolve,
-                                          game_over, nash_step, p_false_positive,
+                                          game_over, initial_states, nash_step,
+                                          p_false_positive,
                                           p_true_positive, play, sense_radius, spread,
                                           value_matrix)
 from swerve.common.games.matrix import saddle
@@ -194,3 +195,48 @@ def test_single_euler_step_the_throttle_cannot_move_the_next_distance():
     tn = AcousticParams(alpha_e=2.12, substeps=1, W=(0.0, 0.0, 0.0, 1.0))
     J = value_matrix(yp, ye, tn)
     assert np.all(J[1] < J[0])
+
+
+def test_readings_of_n_x3_and_where_eq_3_27_is_read():
+    p = AcousticParams(alpha_e=2.12, fp_speed="none")
+    assert p_false_positive(1.2, p) == pytest.approx(0.1)                  # C_FP only
+    q = AcousticParams(alpha_e=2.12, fp_speed="node")
+    assert p_false_positive(q.speed_step(q.pursuer), q) == pytest.approx(1.0)   # 0.1 + 0.9 * 1
+    r = AcousticParams(alpha_e=2.12, fp_speed="speed")
+    assert p_false_positive(0.5, r) == pytest.approx(0.55)
+    yp, ye = np.array([0, 0, 0.8, 0]), np.array([0, 9.0, 0.6, 0])
+    # term 4 on the current speed: the same in every cell, so it cannot steer anyone
+    J = value_matrix(yp, ye, AcousticParams(alpha_e=2.12, W=(0, 0, 0, 1.0), tn_at="now"))
+    assert np.ptp(J) == pytest.approx(0.0, abs=1e-12)
+    # term 3 on the current state with the evader's control: independent of the pursuer's u
+    J = value_matrix(yp, ye, AcousticParams(alpha_e=2.12, W=(0, 0, 1.0, 0), tp_at="now"))
+    assert J[0] == pytest.approx(J[1], abs=1e-12) and J[0, 1] > J[0, 0]   # throttle is loud
+
+
+def test_tie_break_and_lattice_state():
+    # far from both sets, terms 3-4 on the current state: the one-step game is flat for the
+    # pursuer, and the tie-break alone decides whether it drives
+    kw = dict(alpha_e=0.36, tp_at="now", tn_at="now", fp_speed="none")
+    yp, ye = np.array([0, 0, 0.35, 0]), np.array([0, 12.0, 0.35, 0])
+    pc, *_ = nash_step(yp, ye, AcousticParams(tie="coast", **kw))
+    pt, *_ = nash_step(yp, ye, AcousticParams(tie="throttle", **kw))
+    assert pc.tolist() == [1.0, 0.0] and pt.tolist() == [0.0, 1.0]
+    run = play(AcousticParams(state="lattice", t_max=3.0, settle=1e9, **kw),
+               np.random.default_rng(0))
+    h = AcousticParams(**kw).speed_step(AcousticParams(**kw).pursuer)
+    v = run.series["speed_p"][1:]
+    assert np.allclose(np.round(v / h) * h, v)          # on speed nodes after each step
+
+
+@pytest.mark.parametrize("fp", ["v_top", "speed"])
+def test_with_its_next_speed_in_p_fp_the_pursuer_coasts_at_the_start(fp):
+    """Where the pursuer's next speed raises P_FP below saturation, its one-step best reply at
+    the start (d = 20) is to coast for every alpha_e: the throttle's P_TP gain (~1e-3) is far
+    below its P_TN loss (0.36 for v_top) and R_SENSE's shrinking. (N on the node index
+    saturates P_FP at 1 from the first node on, so the throttle costs nothing there.)"""
+    for a in (0.36, 2.12, 3.52):
+        p = AcousticParams(alpha_e=a, fp_speed=fp)
+        pstar, *_ = nash_step(*initial_states(p), p)
+        assert pstar.tolist() == [1.0, 0.0]
+    p = AcousticParams(alpha_e=0.36, fp_speed="node")
+    assert p_false_positive(initial_states(p)[0][2], p) == 1.0

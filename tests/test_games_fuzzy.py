@@ -127,7 +127,8 @@ def test_scripted_evader_and_bad_input(coarse_vf):
 
 
 @pytest.mark.parametrize("args", [["--games", "0"], ["--games", "-3"], ["--sigma", "0"],
-                                  ["--games", "x"], ["--evader", "smart"]])
+                                  ["--games", "x"], ["--evader", "smart"], ["--grid", "200"],
+                                  ["--grid", "21"], ["--games", "1001"]])
 def test_cli_fuzzy_bad_input(args, tmp_path):
     p = run_cli(["experiment", "fuzzy", *args, "--out", str(tmp_path / "o")])
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
