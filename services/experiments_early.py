@@ -149,6 +149,7 @@ def _nash(args) -> int:
 
     from ..sim.games.acoustic import SERIES, regimes, run_alphas
     from .figures_early import draw_fig3_2, draw_regimes
+    from .progress import progress
 
     from ..common.games.acoustic import AcousticParams
 
@@ -177,7 +178,8 @@ def _nash(args) -> int:
     line = " ".join(f"{r.alpha_e:g}:{r.outcome}@{r.t_end_s:g}s" for r in runs)
     if args.sweep is not None:
         t1 = time.perf_counter()
-        swept = run_alphas(args.sweep, args.seed, **params)
+        with progress(len(args.sweep), "alpha_e sweep", "games") as bar:
+            swept = run_alphas(args.sweep, args.seed, on_progress=bar.callback, **params)
         reg = regimes(swept)
         reg.update(seed=args.seed, params=params, wall_s=time.perf_counter() - t1)
         (args.out / "regimes.json").write_text(json.dumps(reg, indent=1))
@@ -196,6 +198,7 @@ def _fuzzy(args) -> int:
     from ..common.games.fuzzy import FuzzyParams
     from ..sim.games import fuzzy as S
     from .figures_early import draw_fig4_3, draw_fig4_4
+    from .progress import progress
 
     if args.games > 1000:
         raise UsageError("--games is at most 1000")
@@ -210,7 +213,9 @@ def _fuzzy(args) -> int:
     vf = S.value_function(grid=grid) if args.evader == "v-star" else None
     solve_s = time.perf_counter() - t0
     p = FuzzyParams(sigma=args.sigma, reinf_rate_scale=args.reinf_rate_scale)
-    res = S.run(args.games, args.seed, vf, p, t_max=args.t_max, evader=args.evader)
+    with progress(2 * args.games, "fuzzy games", "games") as bar:
+        res = S.run(args.games, args.seed, vf, p, t_max=args.t_max, evader=args.evader,
+                    on_progress=bar.callback)
     args.out.mkdir(parents=True, exist_ok=True)
     out = {name: S.summary(games) for name, games in res.items()}
     for name, games in res.items():

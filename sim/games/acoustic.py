@@ -17,8 +17,14 @@ def rng_for(seed: int, alpha_e: float) -> np.random.Generator:
     return np.random.default_rng([int(seed) & 0xFFFFFFFF, int(round(alpha_e * 1e6))])
 
 
-def run_alphas(alphas, seed: int = 0, **params) -> list[AcousticRun]:
-    return [play(AcousticParams(alpha_e=float(a), **params), rng_for(seed, a)) for a in alphas]
+def run_alphas(alphas, seed: int = 0, on_progress=None, **params) -> list[AcousticRun]:
+    """One game per alpha_e; on_progress(done, total) after each (services/progress)."""
+    out = []
+    for a in alphas:
+        out.append(play(AcousticParams(alpha_e=float(a), **params), rng_for(seed, a)))
+        if on_progress is not None:
+            on_progress(len(out), len(alphas))
+    return out
 
 
 def sweep_values(lo: float, hi: float, step: float) -> np.ndarray:

@@ -131,17 +131,24 @@ def play(vf: ValueFunction | None, learning: bool, rng: np.random.Generator,
 
 def run(games: int, seed: int, vf: ValueFunction | None = None,
         p: F.FuzzyParams = F.FuzzyParams(), t_max: float = T_MAX,
-        evader: str = "v-star") -> dict:
+        evader: str = "v-star", on_progress=None) -> dict:
     """`games` games per scenario, game g's noise from (seed, g) -- the same draws with and
-    without learning. Returns {"without_learning": [FuzzyGame], "with_learning": [...]}."""
+    without learning. Returns {"without_learning": [FuzzyGame], "with_learning": [...]}.
+    on_progress(done, total) after each game (services/progress)."""
     if games < 1:
         raise InvalidParameter(f"games must be >= 1, got {games}")
     if vf is None and evader == "v-star":
         vf = value_function()
     out = {}
+    done = 0
     for name, learning in (("without_learning", False), ("with_learning", True)):
-        out[name] = [play(vf, learning, np.random.default_rng([seed & 0xFFFFFFFF, g]), p,
-                          t_max=t_max, evader=evader) for g in range(games)]
+        out[name] = []
+        for g in range(games):
+            out[name].append(play(vf, learning, np.random.default_rng([seed & 0xFFFFFFFF, g]),
+                                  p, t_max=t_max, evader=evader))
+            done += 1
+            if on_progress is not None:
+                on_progress(done, 2 * games)
     return out
 
 
