@@ -161,8 +161,7 @@ def test_cli_nash_bad_input(args, tmp_path):
 def test_cli_nash_empty_sweep_says_why(tmp_path):
     """An empty sweep (HI < LO) names the rule, not "not numbers" (InvalidParameter is a
     ValueError too: it was caught as a parse failure before)."""
-    p = subprocess.run([*SW, "experiment", "nash", "--sweep", "1:0.5:0.1", "--out",
-                        str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
+    p = run_cli(["experiment", "nash", "--sweep", "1:0.5:0.1", "--out", str(tmp_path / "o")])
     assert p.returncode == 2 and "lo <= hi" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
 

@@ -1,6 +1,8 @@
 """Sec. 2.2: pure security levels (Theorem 1/2) and the mixed saddle point by LP (Theorem 5)."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
