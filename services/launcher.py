@@ -64,6 +64,11 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         if node not in here:
             raise LaunchError(f"--node {node}: {g.source} runs no such node on {machine} "
                               f"(its nodes: {', '.join(here) or 'none'})")
+    if secure is not None and sidecars:
+        # the recorder and the viewer join as plain clients; a secure router refuses them
+        raise LaunchError("--record and --foxglove do not run with --secure yet (they have no "
+                          "TLS session); record a secure game with a plain launch of the same "
+                          "graph on a private network, or without them")
     secure = check_profile(g, machine, secure)
     hooks = scenario_hooks(g.scenario)
     hooks.check(g, machine, node)  # e.g. the real devices: bad input (exit 2) before any file

@@ -526,3 +526,16 @@ def test_a_node_config_with_bad_credentials_is_one_line(tmp_path, tls, match):
     r = swerve("service", "evader", "--config", tmp_path / "c.json")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert match in r.stderr
+
+
+def test_record_or_foxglove_with_secure_is_one_line_exit_2(tmp_path):
+    """The sidecars have no TLS session yet: say so before any work instead of a launch that
+    waits for a recorder the secure router refuses (exit 4 after the timeout)."""
+    from helpers import run_cli
+    for extra in (["--record", str(tmp_path / "r.mcap")], ["--foxglove"]):
+        p = run_cli(["run", "--headless", "--secure", str(tmp_path / "certs"),
+                     "--out", str(tmp_path / "out"), *extra])
+        assert p.returncode == 2, p.stderr
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and "do not run with --secure yet" in lines[0], lines
+        assert not (tmp_path / "out").exists() and not (tmp_path / "r.mcap").exists()
