@@ -3,6 +3,8 @@ plain lines every plain_s otherwise, nothing for work under 2 s; the status line
 
 import io
 import os
+import time
+import select
 import pty
 
 from swerve.services.progress import Progress, progress
@@ -37,7 +39,11 @@ def test_a_bar_on_a_terminal():
             assert bar.tty
             for _ in range(5):
                 bar.update(1)
-        text = os.read(master, 65536).decode()
+        # one read may return only the first chunk the pty holds: read until it is quiet
+        chunks, t_end = [], time.monotonic() + 5.0
+        while time.monotonic() < t_end and select.select([master], [], [], 0.3)[0]:
+            chunks.append(os.read(master, 65536))
+        text = b"".join(chunks).decode()
     finally:
         os.close(master)
         os.close(slave)
