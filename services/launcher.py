@@ -22,7 +22,8 @@ from .hooks import Hooks, Launch, alive_name
 from .sidecars import Sidecars
 from .estop import stop_robots_now
 from .failsafe import fresh_out, new_run_dir
-from .peers import Peers, correct_latencies, crossing_topics, merge_outages
+from .peers import (Peers, correct_latencies, crossing_topics, linger_router,
+                    merge_outages)
 from .runtime import read_stats
 from .supervisor import (EXIT_INTERRUPTED, EXIT_MISMATCH, EXIT_NOT_READY, EXIT_OK,
                          EXIT_SERVICE_FAILED, LaunchError, catch_stop_signals, free_port,
@@ -168,6 +169,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
                 write_stats(run_dir, "launcher", {"messages": L.bus.stats_dict()})
             L.bus.close()
         if router is not None:
+            if node is not None:  # --node: the machine's other launches may still need it
+                linger_router(router, g.game, machine, 3.0 if L.stop.is_set() else 20.0)
             router.close()
         restore_signals()
     code = hooks.report(L, result) if result is not None else EXIT_OK

@@ -73,6 +73,23 @@ def crossing_topics(g: Graph, machine: str) -> list[str]:
     return sorted({t for n in g.nodes if n.machine != machine for t in n.outputs} & reads)
 
 
+def other_launches(router, game: str, machine: str, timeout: float = 1.0) -> int:
+    """How many launches of `machine` still answer on its router (each `--node` launch's
+    queryable `swerve/<game>/launch/<machine>/<pid>`; this launch's own is closed by now)."""
+    return sum(1 for r in router.get(f"swerve/{game}/launch/{machine}/*", timeout=timeout)
+               if r.ok is not None)
+
+
+def linger_router(router, game: str, machine: str, limit: float) -> None:
+    """The launch that opened a machine's router keeps it open while the machine's other
+    `--node` launches still run: they reach the other machines only through it, and their
+    final shares would otherwise be lost (a fresh-clone CI run lost one so). At most
+    `limit` s."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end and other_launches(router, game, machine):
+        time.sleep(0.2)
+
+
 class Peers:
     """One launcher's view of the others. `survey()` (called while waiting for the game)
     finds peers, checks their hash and probes their clocks; `watch()` records outages."""
