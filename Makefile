@@ -34,6 +34,8 @@ bench: $(STAMP)
 	$(BIN)/python tests/bench/bench_speed_estimate.py
 	$(BIN)/python tests/bench/bench_sensors.py
 	$(BIN)/python tests/bench/bench_netns.py
+	$(BIN)/python tests/bench/bench_matrix_lp.py
+	$(BIN)/python tests/bench/bench_nash.py
 
 clean:
 	rm -rf $(VENV) runs tests/bench/out

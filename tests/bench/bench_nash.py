@@ -35,9 +35,11 @@ def main() -> None:
     sweep_s, sweep_cpu = time.perf_counter() - t0, time.process_time() - c0
     steps = sum(r.series["t"].size - 1 for r in runs)
     res = {"game_200_steps_s": game_s, "sweep_s": sweep_s, "sweep_cpu_s": sweep_cpu,
-           "sweep_games": len(runs), "sweep_steps": steps}
+           "sweep_games": len(runs), "sweep_steps": steps,
+           "loadavg": open("/proc/loadavg").read().split()[:3]}
     print(f"200-step game {game_s:.3f} s median (target < 2 s); sweep of {len(runs)} games, "
-          f"{steps} steps: {sweep_s:.2f} s wall, {sweep_cpu:.2f} s CPU (target < 60 s)")
+          f"{steps} steps: {sweep_s:.2f} s wall, {sweep_cpu:.2f} s CPU (target < 60 s); "
+          f"load average {' '.join(res['loadavg'])}")
     OUT.mkdir(exist_ok=True)
     (OUT / "nash.json").write_text(json.dumps(res, indent=1))
 
