@@ -12,7 +12,9 @@ Keys are `swerve/<game>/<topic>` (services/bus); a robot's driver lives under it
   a machine   (its router, and the launcher's own session on it: the referee) everything under
               `swerve/<game>/**` -- routers forward what the other router's list let in --
               and the launchers' survey `swerve/*/launch/**` (graph hash, version, clock).
-  monitor     subscribe to everything of the game, be sent it, query liveliness; publish nothing.
+  monitor     subscribe to everything of the game, be sent it, query liveliness; declare its
+              own liveliness tokens only (`alive/recorder`, `alive/foxglove`: the launcher waits
+              for them); put nothing (no message, no stats, no other service's token).
   --extra     (identities `swerve certs --extra` added) the monitor's rights.
   operator    `swerve stop`: put the e-stop (`**/estop`), hear the game's `event` (its end),
               query liveliness (which games run).
@@ -29,6 +31,11 @@ from .graph import Graph, Node
 
 MONITOR = "monitor"
 OPERATOR = "operator"
+# the monitor's own liveliness names under the game (services/recording, services/live_view;
+# services/sidecars waits for them): all it may declare, so it cannot pose as a node
+RECORDER = "recorder"
+VIEWER = "foxglove"
+MONITOR_TOKENS = (RECORDER, VIEWER)
 BUILTIN = (MONITOR, OPERATOR)
 
 PUB = ("put",)
@@ -116,6 +123,8 @@ def access_control(g: Graph, extra: tuple = ()) -> dict:
     everything = [f"{root}/**"]
     alive = [f"{root}/**/alive/*"]  # `**` also matches no chunk: swerve/<game>/alive/<name>
     grant(MONITOR, [_rule("monitor-sub", SUB + LIVELINESS_IN, "ingress", everything),
+                    _rule("monitor-alive", ("liveliness_token",), "ingress",
+                          [f"{root}/alive/{t}" for t in MONITOR_TOKENS]),
                     _rule("monitor-recv", ("put", "liveliness_token", "reply"), "egress",
                           everything)])
     for name in extra:  # `--extra` identities read like the monitor (a second recorder, ...)

@@ -51,6 +51,7 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     it waits for). `secure` is a `swerve certs` folder (mutual TLS + the graph's access
     control, services/security). Returns (exit code, run folder)."""
     from .bus import Bus
+    from ..common.access import MONITOR
     from .security import as_identity, check_profile, client_bus, router_config
     import zenoh
 
@@ -65,12 +66,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         if node not in here:
             raise LaunchError(f"--node {node}: {g.source} runs no such node on {machine} "
                               f"(its nodes: {', '.join(here) or 'none'})")
-    if secure is not None and sidecars:
-        # the recorder and the viewer join as plain clients; a secure router refuses them
-        raise LaunchError("--record and --foxglove do not run with --secure yet (they have no "
-                          "TLS session); record a secure game with a plain launch of the same "
-                          "graph on a private network, or without them")
-    secure = check_profile(g, machine, secure)
+    # the recorder and the viewer join a secure router as the monitor (services/sidecars)
+    secure = check_profile(g, machine, secure, also=(MONITOR,) if sidecars else ())
     hooks = scenario_hooks(g.scenario)
     hooks.check(g, machine, node)  # e.g. the real devices: bad input (exit 2) before any file
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -95,13 +92,13 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     if run_mode:  # where the game can be joined from outside (monitoring, fault injection)
         # (as the monitor when secure: read-only; `swerve stop --run` uses the operator)
         (run_dir / "bus.json").write_text(json.dumps({"game": g.game,
-                                                      "bus": as_identity(L.bus_cfg, "monitor")}))
+                                                      "bus": as_identity(L.bus_cfg, MONITOR)}))
     L.stop, restore_signals = catch_stop_signals()
     result, missing = None, []
     referee = machine == g.start_on and node is None
     side = sidecars or Sidecars()  # --record / --foxglove (services/sidecars)
     try:
-        side.start(local[0], g.game, run_dir)
+        side.start(local[0], g.game, run_dir, secure)
         L.deadline = time.monotonic() + ready_timeout
         if not hooks.start(L):
             return EXIT_NOT_READY, run_dir

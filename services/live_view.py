@@ -23,12 +23,13 @@ import time
 import numpy as np
 
 from ..common import messages as M
+from ..common.access import VIEWER
 from ..common.errors import MessageError, SwerveError
 from ..common.msgjson import json_schema, to_json
 
 log = logging.getLogger("swerve.live_view")
 
-TOKEN = "foxglove"  # liveliness name under the game once the server is up
+TOKEN = VIEWER  # liveliness name under the game once the server is up
 DEFAULT_PORT = 8765
 # label -> RGB: 0 the target set sigma_0 (inside the capture circle), 1..3 the partition's
 # sets sigma_1..sigma_3 (common/pursuit/partition)
@@ -64,10 +65,9 @@ class LiveView:
     def __init__(self, bus_cfg: dict, game: str, port: int = DEFAULT_PORT,
                  host: str = "127.0.0.1") -> None:
         import foxglove
-        import zenoh
         from foxglove.channels import RawImageChannel, SceneUpdateChannel
 
-        from .bus import session_config
+        from .topics import open_session
 
         self.game = game
         self.params: dict = {}
@@ -87,7 +87,11 @@ class LiveView:
                                       context=self.ctx)
         self.update = foxglove.Channel("/update", schema=UPDATE_SCHEMA, context=self.ctx)
         self.poses: dict[str, tuple] = {}
-        self.session = zenoh.open(session_config(**bus_cfg))
+        try:
+            self.session = open_session(bus_cfg)  # (a secure game: as the monitor)
+        except Exception:
+            self.server.stop()
+            raise
         prefix = f"swerve/{game}/"
         self._subs = [self.session.declare_subscriber(prefix + k, self._on_sample)
                       for k in ("truth", "estimate", "partition", "event", "**/world")]

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..common import messages as M
+from ..common.access import RECORDER
 from ..common.errors import MessageError, SwerveError
 from ..common.msgjson import json_schema, to_json
 from .topics import open_session, topic_type
@@ -37,7 +38,7 @@ FLUSH_S = 0.2          # longest a received message waits in memory before it is
 CHUNK_BYTES = 256 * 1024
 META = "swerve"        # metadata record: game, clock shift, schema version
 META_STATS = "swerve.recorder"  # metadata record at a clean close: the recorder's counts
-READY_TOKEN = "recorder"  # liveliness name under the game once the subscription is up
+READY_TOKEN = RECORDER  # liveliness name under the game once the subscription is up
 
 
 class RecordingError(SwerveError, ValueError):

@@ -1,14 +1,16 @@
 """The bus tools' commands (issue 15 items 1-5), each with its own parser:
 
-  swerve record FILE.mcap (--run DIR | --connect ENDPOINT) [--game ID] [--until end|signal] [--duration S]
-  swerve topics (--run DIR | --connect ENDPOINT) [--game ID] [--duration S] [--json]
-  swerve echo TOPIC (--run DIR | --connect ENDPOINT) [--game ID] [--count N] [--duration S]
+  swerve record FILE.mcap (--run DIR | --connect ENDPOINT) [--game ID] [--secure DIR] [--until end|signal] [--duration S]
+  swerve topics (--run DIR | --connect ENDPOINT) [--game ID] [--secure DIR] [--duration S] [--json]
+  swerve echo TOPIC (--run DIR | --connect ENDPOINT) [--game ID] [--secure DIR] [--count N] [--duration S]
   swerve replay FILE.mcap (--connect ENDPOINT | --listen ENDPOINT) [--game ID] [--speed K] [--topics T ...] [--wait-for NAME ...]
   swerve report FILE.mcap --out DIR
-  swerve foxglove (--run DIR | --connect ENDPOINT) [--game ID] [--port P] [--until end|signal]
+  swerve foxglove (--run DIR | --connect ENDPOINT) [--game ID] [--secure DIR] [--port P] [--until end|signal]
 
 and the `--record FILE.mcap` / `--foxglove [PORT]` options of `swerve run` and `swerve launch`
-(add_launch_options, sidecars). Bad input: one line on stderr, exit 2, before any work."""
+(add_launch_options, sidecars). `--secure DIR` joins a secure game as the `monitor` identity
+(services/topics.target); replay publishes, so it plays into plain games only. Bad input: one
+line on stderr, exit 2, before any work."""
 
 from __future__ import annotations
 
@@ -92,8 +94,12 @@ def sidecars(args):
 
 def _target_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", type=Path, help="a `swerve run` folder (its bus.json)")
-    p.add_argument("--connect", help="a Zenoh endpoint of the game's router, tcp/HOST:PORT")
+    p.add_argument("--connect", help="a Zenoh endpoint of the game's router, tcp/HOST:PORT "
+                   "(tls/HOST:PORT with --secure)")
     p.add_argument("--game", help="the game id (default: the run's, or the one live game)")
+    p.add_argument("--secure", type=Path, metavar="DIR",
+                   help="a secure game's `swerve certs` folder: join as the monitor (its "
+                        "ca.pem, monitor.pem, monitor.key; default for --run: its bus.json's)")
 
 
 def _build() -> argparse.ArgumentParser:
@@ -156,7 +162,7 @@ def _target(a, resolve: bool = False):
     """(bus config, game) of --run/--connect/--game; `resolve`: the one live game when none
     was named (NoLiveGame: exit 4)."""
     from .topics import open_session, pick_game, target
-    cfg, game = target(a.run, a.connect)
+    cfg, game = target(a.run, a.connect, a.secure, a.game)
     game = a.game or game
     if resolve and game is None:
         s = open_session(cfg)
@@ -203,6 +209,9 @@ def _replay(a) -> int:
         raise UsageError("give exactly one of --connect ENDPOINT and --listen ENDPOINT")
     from ..common.endpoints import check_endpoint
     check_endpoint(a.connect or a.listen, "--connect" if a.connect else "--listen")
+    if (a.connect or a.listen).startswith("tls/"):
+        raise UsageError(f"{a.connect or a.listen}: swerve replay publishes, and a secure "
+                         f"game's list lets only the graph's nodes put; replay into a plain game")
     rec = read_recording(a.file)
     from .replay import select
     select(rec, a.topics)  # an unknown topic is exit 2 before the bus is opened

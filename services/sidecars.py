@@ -4,7 +4,9 @@ launcher's router. Each is up (its liveliness token seen) before the game starts
 the game is missed; each dies with the launcher (services/failsafe: SIGTERM from the kernel,
 then the hard exit), and is stopped after the nodes (the recorder then has their last
 messages). Not supervised like the nodes: a recorder or viewer that fails does not end the
-game; its exit is reported on stderr."""
+game; its exit is reported on stderr. Beside a secure launch (`--secure DIR`) each joins as the
+`monitor` identity with DIR's credentials (read-only by the graph's list, but for its own
+liveliness token)."""
 
 from __future__ import annotations
 
@@ -16,10 +18,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..common.access import RECORDER as RECORD_TOKEN  # the liveliness names they declare
+from ..common.access import VIEWER as FOXGLOVE_TOKEN
 from .failsafe import child_env
-
-RECORD_TOKEN = "recorder"   # the liveliness names they declare under the game
-FOXGLOVE_TOKEN = "foxglove"
 
 
 @dataclass
@@ -32,9 +33,12 @@ class Sidecars:
     def __bool__(self) -> bool:
         return self.record is not None or self.foxglove is not None
 
-    def start(self, endpoint: str, game: str, run_dir: Path) -> None:
+    def start(self, endpoint: str, game: str, run_dir: Path,
+              secure: Path | None = None) -> None:
+        """Start each asked for on the router at `endpoint` (as the monitor with `secure`)."""
         base = [sys.executable, "-m", "swerve.services.cli"]
-        conn = ["--connect", endpoint, "--game", game]
+        conn = ["--connect", endpoint, "--game", game,
+                *(() if secure is None else ("--secure", str(secure)))]
         if self.record is not None:
             # stops on the launcher's SIGTERM, not at the end event: the last stats are in
             self._spawn(RECORD_TOKEN, [*base, "record", str(self.record), *conn, "--until",

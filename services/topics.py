@@ -1,6 +1,8 @@
 """`swerve topics` and `swerve echo TOPIC` (issue 15 item 2): what a running game has on its bus,
 like `ros2 topic list` / `ros2 topic echo`. Both join the game as a Zenoh client of its router
-(by endpoint, or by a `swerve run` folder's bus.json) and only listen.
+(by endpoint, or by a `swerve run` folder's bus.json) and only listen; a secure game (`tls/`,
+mutual TLS + the graph's access control) as the `monitor` identity (`--secure DIR`), which the
+list lets read everything and put nothing.
 
 topics: every topic heard within `--duration` seconds, its message type, rate, count, and its
 publishers (the senders in the messages' headers), each marked alive or not by the game's
@@ -30,20 +32,48 @@ class NoLiveGame(TargetError):
     """Nothing of the game answered (exit 4, as `swerve stop`)."""
 
 
-def target(run: Path | None, connect: str | None) -> tuple[dict, str | None]:
+def target(run: Path | None, connect: str | None, secure: str | Path | None = None,
+           game: str | None = None) -> tuple[dict, str | None]:
     """(bus config, game id or None) from --run DIR or --connect ENDPOINT, checked before any
-    session is opened."""
+    session is opened. A secure game (a `tls/` endpoint, or a run whose bus.json names TLS)
+    is joined as the monitor with the credentials of `secure` (default: the run's folder);
+    `--connect` with `secure` needs the `game` (the monitor may query only its game)."""
+    from ..common.access import MONITOR
+    from .security import check_monitor, monitor_bus
+
     if (run is None) == (connect is None):
         raise TargetError("give exactly one of --run DIR and --connect ENDPOINT")
+    d = None if secure is None else check_monitor(secure)
     if run is not None:
         try:
             bus = json.loads((Path(run) / "bus.json").read_text())
-            return dict(bus["bus"]), str(bus["game"])
+            cfg, run_game = dict(bus["bus"]), str(bus["game"])
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise TargetError(f"--run {run}: no readable bus.json ({type(exc).__name__}); "
                               f"is it a `swerve run` folder?") from None
+        tls = cfg.get("tls")
+        if d is not None:
+            if tls is None:
+                raise TargetError(f"--secure {secure}: the game of --run {run} is not secure "
+                                  f"(its bus.json names no TLS)")
+            cfg["tls"] = {"dir": str(d), "identity": MONITOR}
+        elif tls is not None:
+            if not isinstance(tls, dict) or not isinstance(tls.get("dir"), str):
+                raise TargetError(f"--run {run}: bus.json's tls is not {{\"dir\": FOLDER, ...}}")
+            cfg["tls"] = {"dir": str(check_monitor(tls["dir"], f"--run {run}: bus.json's tls.dir")),
+                          "identity": MONITOR}
+        return cfg, run_game
     check_endpoint(connect, "--connect")
-    return {"mode": "client", "connect": [connect]}, None
+    tls_endpoint = connect.startswith("tls/")
+    if tls_endpoint and d is None:
+        raise TargetError(f"--connect {connect} is a tls/ endpoint: give --secure DIR (the "
+                          f"game's `swerve certs` folder with the monitor's credentials)")
+    if d is not None and not tls_endpoint:
+        raise TargetError(f"--secure needs a tls/ endpoint (--connect {connect})")
+    if d is not None and game is None:
+        raise TargetError("--connect with --secure needs --game ID (the monitor may query "
+                          "only its game's liveliness)")
+    return monitor_bus([connect], d), game
 
 
 def open_session(bus_cfg: dict):
@@ -53,8 +83,11 @@ def open_session(bus_cfg: dict):
     try:
         return zenoh.open(session_config(**bus_cfg))
     except Exception as exc:  # zenoh's own ZError
+        why = str(exc).splitlines()[0] if str(exc) else str(exc)
+        refused = (f" (no router there, or it refused the {bus_cfg['tls']['identity']}'s "
+                   f"certificate: another CA?)" if bus_cfg.get("tls") else "")
         raise NoLiveGame(f"cannot reach {', '.join(bus_cfg.get('connect', []))}: "
-                          f"{str(exc).splitlines()[0] if str(exc) else exc}") from None
+                         f"{why}{refused}") from None
 
 
 def alive(session, game: str, timeout: float = 1.0) -> list[str]:
@@ -69,10 +102,12 @@ def alive(session, game: str, timeout: float = 1.0) -> list[str]:
 
 
 def pick_game(session, game: str | None) -> str:
-    """The game to join: `game` if it has a live service, else the one live game."""
-    games = sorted({str(r.ok.key_expr).split("/")[1]
-                    for r in session.liveliness().get("swerve/**/alive/*", timeout=1.0)
-                    if r.ok})
+    """The game to join: `game` if it has a live service, else the one live game. (A named
+    game is asked for its own tokens only: that is all a secure router lets the monitor
+    query.)"""
+    games = sorted({str(r.ok.key_expr).split("/")[1] for r in session.liveliness().get(
+        "swerve/**/alive/*" if game is None else f"swerve/{game}/**/alive/*", timeout=1.0)
+        if r.ok})
     if game is not None:
         if game not in games:
             raise NoLiveGame(f"no live service of game {game!r} answered"

@@ -51,14 +51,17 @@ def write_graph(tmp_path, graph_name, ports, edits=(), name="graph.toml"):
     return graph
 
 
-def two_launchers(tmp_path, graph_name, ports, machines, edits=(), extra=(), graphs=None):
+def two_launchers(tmp_path, graph_name, ports, machines, edits=(), extra=(), graphs=None,
+                  per_machine=None):
     """Run one graph as two launchers ("computers" on loopback, free ports); the first machine
-    is the one that starts the game. `graphs` gives each machine its own file instead.
-    Returns [(returncode, stdout, stderr)] per machine."""
+    is the one that starts the game. `graphs` gives each machine its own file instead,
+    `per_machine` {machine: args} its own options. Returns [(returncode, stdout, stderr)] per
+    machine."""
     graph = write_graph(tmp_path, graph_name, ports, edits)
     cmd = [sys.executable, "-m", "swerve.services.cli", "launch"]
     procs = [subprocess.Popen(cmd + [str(graphs[k] if graphs else graph), "--machine", m,
-                                     "--out", str(tmp_path / m), *extra],
+                                     "--out", str(tmp_path / m), *extra,
+                                     *(per_machine or {}).get(m, ())],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for k, m in enumerate(machines)]
     try:

@@ -37,20 +37,26 @@ def recorded(tmp_path_factory):
     return d
 
 
-def test_recording_has_every_message_and_the_offline_report_agrees(recorded):
-    live = json.loads((recorded / "run" / "report.json").read_text())
-    rec = read_recording(recorded / "game.mcap")
+def nothing_lost(rec, live: dict) -> dict:
+    """The recording holds every message: per topic the file's count is the recorder's
+    `received` and what the publishers sent (live report.json), but for what the transport
+    dropped on the way (DROP topics under load; the sequence gaps say how many): the live
+    `sent` comes from stats files written while a last callback may still publish, so it can
+    be one short. Returns the offline report."""
     assert rec.complete and rec.stats is not None
-    # nothing lost: per topic the file's count is the recorder's `received` ...
     assert rec.counts() == {t: c["received"] for t, c in rec.stats["messages"].items()}
     off = offline_report(rec)
-    # ... and what the publishers sent, but for what the transport dropped on the way (DROP
-    # topics under load; the sequence gaps say how many): the live `sent` comes from stats
-    # files written while a last callback may still publish, so it can be one short
     for topic in ("truth", "measurement", "estimate", "u", "d", "partition"):
         n, sent = rec.counts()[topic], live["messages"][topic]["sent"]
         assert n + off["messages"][topic]["dropped"] >= sent and n <= sent + 1, topic
         assert n >= 0.97 * sent, topic
+    return off
+
+
+def test_recording_has_every_message_and_the_offline_report_agrees(recorded):
+    live = json.loads((recorded / "run" / "report.json").read_text())
+    rec = read_recording(recorded / "game.mcap")
+    off = nothing_lost(rec, live)
     assert set(live) >= set(off) - {"source"}  # the live report's keys
     # the control update's own times travel in the partitions: identical
     assert tidy(off)["update_ms"] == live["update_ms"]  # (report.json is rounded)
@@ -151,3 +157,48 @@ def _readable(pid: str) -> bool:
         return True
     except OSError:
         return False
+
+
+def test_a_secure_run_is_recorded_viewed_and_echoed_as_the_monitor(tmp_path):
+    """`swerve run --secure DIR --record F --foxglove`: the recorder and the viewer join the
+    TLS router as the monitor (their liveliness tokens are what the launch waits for), the
+    file holds every message; `swerve topics --run` and `swerve echo --connect tls/...
+    --secure DIR --game G` read the live game."""
+    from swerve.services.certs import make_certs
+    from swerve.services.graph_loader import SHIPPED, load_graph
+    d, run, path = tmp_path / "certs", tmp_path / "run", tmp_path / "s.mcap"
+    make_certs(d, load_graph(SHIPPED["pursuit"]))
+    p = swerve("run", "--headless", "--secure", str(d), "--out", str(run), "--time-limit", "60",
+               "--x0", "9", "9", "--record", str(path), "--foxglove", "0")
+    echo = top = None
+    try:
+        assert wait_until(lambda: path.exists() and (run / "bus.json").exists(), 300, 0.2), \
+            p.stderr.read() if p.poll() is not None else "no recorder"
+        bus = json.loads((run / "bus.json").read_text())
+        echo = swerve("echo", "estimate", "--connect", bus["bus"]["connect"][0], "--secure",
+                      str(d), "--game", bus["game"], "--count", "2", "--duration", "120")
+        # the game runs (truth on disk every 0.2 s): its topics, as the monitor
+        assert wait_until(lambda: path.stat().st_size > 20_000, 300, 0.2)
+        top = swerve("topics", "--run", str(run), "--duration", "1", "--json")
+        t_out, t_err = top.communicate(timeout=120)
+        e_out, e_err = echo.communicate(timeout=120)
+        out, err = p.communicate(timeout=300)
+    finally:
+        for q in (p, echo, top):
+            if q is not None and q.poll() is None:
+                q.kill()
+    assert p.returncode == 0, err[-2000:]
+    assert top.returncode == 0, t_err
+    seen = json.loads(t_out)
+    assert {"recorder", "foxglove", "plant", "pursuer"} <= set(seen["alive"])
+    assert seen["topics"]["truth"]["n"] > 0 and seen["topics"]["truth"]["publishers"] == [
+        {"name": "plant", "alive": True}]
+    assert echo.returncode == 0, e_err
+    lines = [json.loads(x) for x in e_out.splitlines()]
+    assert [x["type"] for x in lines] == ["SpeedEstimate"] * 2
+    live = json.loads((run / "report.json").read_text())
+    assert live["captured"] is True
+    nothing_lost(read_recording(path), live)
+    served = json.loads((run / "foxglove.out").read_text().split("served ", 1)[1])
+    assert all(served.get(c, 0) > 0 for c in ("/scene", "/partition", "/v_hat", "/update")), \
+        served

@@ -98,6 +98,10 @@ def test_the_acl_grants_each_node_its_declared_topics_only():
     # the monitor publishes nothing; every identity has a subject by its common name
     monitor = [r for r in acl["rules"] if r["id"].startswith("monitor")]
     assert not any("put" in r["messages"] and r["flows"] == ["ingress"] for r in monitor)
+    # ... but its own liveliness tokens (the recorder's, the viewer's), no node's
+    assert [(r["messages"], r["key_exprs"]) for r in monitor if r["flows"] == ["ingress"]
+            and "liveliness_token" in r["messages"]] == [
+        (["liveliness_token"], [f"{root}/alive/foxglove", f"{root}/alive/recorder"])]
     assert {s["cert_common_names"][0] for s in acl["subjects"]} == set(identities(g))
 
 
@@ -316,6 +320,35 @@ def test_the_monitor_reads_everything_and_a_node_only_its_inputs(creds):
         r.close()
 
 
+def test_the_monitor_declares_its_own_tokens_only(creds):
+    """The recorder and the viewer announce themselves (a launch waits for them); the monitor
+    cannot pose as a node (a node's token is what the launch and the supervisor watch), nor
+    put its own stats."""
+    d, _ = creds
+    r = Router("pursuit", d)
+    mon = r.client("monitor")
+    referee = Bus("launcher", r.g.game, {"mode": "client", "connect": [r.ep],
+                                         "tls": {"dir": str(d), "identity": r.g.start_on}})
+    stats = []
+    referee.watch_stats(stats.append)
+    tokens = [mon.liveliness().declare_token(r.key(k)) for k in (
+        "alive/recorder", "alive/foxglove", "alive/pursuer", "robot/evader/alive/irobot",
+        "alive/monitor")]
+    try:
+        assert wait_until(lambda: {"recorder", "foxglove"} <= set(referee.alive_scoped(0.3)), 5)
+        mon.put(r.key("stats/monitor"), M.encode(M.GameEvent(M.stamp("monitor", 1), "stats",
+                                                             {"name": "pursuer"})))
+        time.sleep(0.5)
+        assert referee.alive_scoped(0.5) == ["foxglove", "launcher", "recorder"]
+        assert stats == []
+    finally:
+        for t in tokens:
+            t.undeclare()
+        mon.close()
+        referee.close()
+        r.close()
+
+
 @pytest.mark.e2e
 def test_an_unauthorised_identity_cannot_drive_the_robot(creds, tmp_path):
     """The real OI driver on the simulated robot's pty, a client of the secure router: drive
@@ -414,11 +447,16 @@ def test_two_secure_machines_play_and_report(tmp_path):
     assert swerve("certs", d, "--graph", graph).returncode == 0
     (rc_sim, out_sim, err_sim), (rc_upd, out_upd, err_upd) = two_launchers(
         tmp_path, "two-computer.toml", (), ("sim-host", "update-host"),
-        extra=("--secure", str(d)), graphs=[graph, graph])
+        extra=("--secure", str(d)), graphs=[graph, graph],
+        per_machine={"sim-host": ("--record", str(tmp_path / "sim.mcap"))})
     assert rc_sim == 0, err_sim[-2000:]
     assert rc_upd == 0, err_upd[-2000:]
     rep = json.loads((tmp_path / "sim-host" / "report.json").read_text())
     assert rep["captured"] is True
+    # sim-host's recorder, as the monitor, has every message of both machines
+    from test_recording_run import nothing_lost
+    from swerve.services.recording import read_recording
+    nothing_lost(read_recording(tmp_path / "sim.mcap"), rep)
     cu = json.loads((tmp_path / "update-host" / "control-update.json").read_text())
     # from update-host, by its stats (report.json rounds ms to 3 decimals)
     assert rep["update_ms"]["n"] == cu["update_ms"]["n"] > 0
@@ -528,14 +566,75 @@ def test_a_node_config_with_bad_credentials_is_one_line(tmp_path, tls, match):
     assert match in r.stderr
 
 
-def test_record_or_foxglove_with_secure_is_one_line_exit_2(tmp_path):
-    """The sidecars have no TLS session yet: say so before any work instead of a launch that
-    waits for a recorder the secure router refuses (exit 4 after the timeout)."""
+@pytest.fixture
+def no_monitor(creds, tmp_path):
+    """A credentials folder with everything of the pursuit graph but the monitor's pair."""
+    d, _ = creds
+    out = tmp_path / "no-monitor"
+    out.mkdir()
+    for f in d.iterdir():
+        if not f.name.startswith("monitor."):
+            (out / f.name).write_bytes(f.read_bytes())
+    return out
+
+
+def test_record_or_foxglove_with_secure_needs_the_monitors_credentials(no_monitor, tmp_path):
+    """Checked before any work: one line, exit 2, no run folder, no recording."""
     from helpers import run_cli
     for extra in (["--record", str(tmp_path / "r.mcap")], ["--foxglove"]):
-        p = run_cli(["run", "--headless", "--secure", str(tmp_path / "certs"),
+        p = run_cli(["run", "--headless", "--secure", str(no_monitor),
                      "--out", str(tmp_path / "out"), *extra])
         assert p.returncode == 2, p.stderr
         lines = p.stderr.strip().splitlines()
-        assert len(lines) == 1 and "do not run with --secure yet" in lines[0], lines
+        assert len(lines) == 1 and "lacks monitor.pem" in lines[0], lines
         assert not (tmp_path / "out").exists() and not (tmp_path / "r.mcap").exists()
+
+
+@pytest.mark.parametrize("args,match", [
+    (["echo", "truth", "--connect", "tls/127.0.0.1:7447"], "is a tls/ endpoint: give --secure"),
+    (["echo", "truth", "--connect", "tcp/127.0.0.1:7447", "--secure", "{d}"],
+     "--secure needs a tls/ endpoint"),
+    (["topics", "--connect", "tls/127.0.0.1:7447", "--secure", "{d}"], "needs --game ID"),
+    (["record", "{t}/r.mcap", "--connect", "tls/127.0.0.1:7447", "--secure", "{t}/none",
+      "--game", "g"], "no such folder"),
+    (["foxglove", "--connect", "tls/127.0.0.1:7447", "--secure", "{n}", "--game", "g"],
+     "lacks monitor.pem"),
+    (["echo", "u", "--run", "{t}/run"], "--run {t}/run: bus.json's tls.dir {n}: lacks "
+     "monitor.pem"),
+    (["topics", "--run", "{t}/plain", "--secure", "{d}"], "is not secure"),
+    (["replay", "{t}/r.mcap", "--connect", "tls/127.0.0.1:7447"], "swerve replay publishes"),
+])
+def test_a_bus_tool_checks_the_monitors_credentials_first(creds, no_monitor, tmp_path, args,
+                                                          match):
+    from helpers import run_cli
+    d, _ = creds
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "bus.json").write_text(json.dumps({"game": "g", "bus": {
+        "mode": "client", "connect": ["tls/127.0.0.1:7447"],
+        "tls": {"dir": str(no_monitor), "identity": "monitor"}}}))
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "plain" / "bus.json").write_text(json.dumps({"game": "g", "bus": {
+        "mode": "client", "connect": ["tcp/127.0.0.1:7447"]}}))
+    fill = dict(d=d, n=no_monitor, t=tmp_path)
+    p = run_cli([a.format(**fill) for a in args])
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert match.format(**fill) in p.stderr
+    assert not (tmp_path / "r.mcap").exists()
+
+
+@pytest.mark.e2e
+def test_a_monitor_of_another_ca_is_refused_by_the_router(creds):
+    d, other = creds
+    r = Router("pursuit", d)
+    plant = r.node_bus("plant")  # a live service of the game
+    try:
+        for folder, code in ((other, 4), (d, 0)):
+            p = swerve("echo", "**", "--connect", r.ep, "--secure", folder, "--game", r.g.game,
+                       "--duration", "0.5")
+            assert p.returncode == code, p.stderr
+            if code:
+                lines = p.stderr.strip().splitlines()
+                assert len(lines) == 1 and "refused the monitor's certificate" in lines[0]
+    finally:
+        plant.close()
+        r.close()
