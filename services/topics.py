@@ -43,6 +43,8 @@ def target(run: Path | None, connect: str | None, secure: str | Path | None = No
 
     if (run is None) == (connect is None):
         raise TargetError("give exactly one of --run DIR and --connect ENDPOINT")
+    if game is not None and (not game or set(game) & set("*$?#/ ")):
+        raise TargetError(f"--game {game!r} is not a game id (one key chunk: no / * $ ? #)")
     d = None if secure is None else check_monitor(secure)
     if run is not None:
         try:

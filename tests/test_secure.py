@@ -603,6 +603,7 @@ def test_record_or_foxglove_with_secure_needs_the_monitors_credentials(no_monito
      "monitor.pem"),
     (["topics", "--run", "{t}/plain", "--secure", "{d}"], "is not secure"),
     (["replay", "{t}/r.mcap", "--connect", "tls/127.0.0.1:7447"], "swerve replay publishes"),
+    (["record", "{t}/r.mcap", "--run", "{t}/run", "--game", "a*"], "is not a game id"),
 ])
 def test_a_bus_tool_checks_the_monitors_credentials_first(creds, no_monitor, tmp_path, args,
                                                           match):
