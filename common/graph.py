@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 from .endpoints import check_endpoint
 from .errors import InvalidParameter, SwerveError
-from .leftturn.params import SEC_7_4
+from .leftturn.params import ROW2_FORMS, SEC_7_4
 
 SCENARIOS = ("pursuit", "left-turn")
 ROBOTS = ("evader", "pursuer")  # the left turn's two robots
@@ -198,6 +198,8 @@ LEFT_TURN = ScenarioSchema(
         # up to the pursuer's start (no turn behind it); absent: drawn from the seed
         P("turn_x1", "float", None, 0.5, SEC_7_4.pursuer0[0], doc="the pursuer's turn point (m)"),
         P("clearance", "float", 0.25, 0, 2, doc="planner's margin beyond l (m)"),
+        P("row2", "str", ROW2_FORMS[0], choices=ROW2_FORMS,
+          doc="Eq. 7.41's second row in the evader's planner (common/leftturn/planner)"),
     ),
     kinds={
         # only for a simulated robot: its OI simulator and its Cricket listener's simulator,

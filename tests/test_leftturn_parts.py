@@ -270,7 +270,7 @@ def test_one_parameter_set_for_batch_and_live():
     y(t0) = (5.35, 1.576, -pi/2) in both."""
     from swerve.services.leftturn.scenario import scenario_params
     from swerve.sim.leftturn.sim import Scenario
-    live = scenario_params(1, 8.0, 4.8)
+    live = scenario_params(1, 8.0, 4.8, 0.25, "printed")
     assert Scenario().p is SEC_7_4
     assert live["start"]["pursuer"] == list(SEC_7_4.pursuer0)
     assert live["start"]["pursuer"][1] == 1.576

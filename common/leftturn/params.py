@@ -57,3 +57,6 @@ class LeftTurnParams:
 
 
 SEC_7_4 = LeftTurnParams()
+# Eq. 7.41's second row in the evader's planner (common/leftturn/planner's module doc): as
+# printed, or the earlier difference form; the first is the default of the batch and live runs
+ROW2_FORMS = ("printed", "difference")

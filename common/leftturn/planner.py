@@ -36,6 +36,7 @@ from ..dynamics.car import Car
 from ..pursuit.game import Game, Pose
 from ..hj.solvers import ValueFunction
 from ..interp import bilinear_points
+from .params import ROW2_FORMS
 from .tracking import Path, rollout
 
 
@@ -51,12 +52,12 @@ class PlannerConfig:
     steps: int = 30
     big: float = 1e4
     clearance: float | None = 0.15  # m beyond l: closer predicted passes are scored `big`
-    row2: str = "printed"  # Eq. 7.41's second row: "printed" or "difference" (module doc)
+    row2: str = ROW2_FORMS[0]  # Eq. 7.41's second row: one of ROW2_FORMS (module doc)
     grad_h: float = 0.05  # m, the central-difference step of row2 = "printed"
 
     def __post_init__(self) -> None:
-        if self.row2 not in ("printed", "difference"):
-            raise ValueError(f"row2 {self.row2!r}: one of printed, difference")
+        if self.row2 not in ROW2_FORMS:
+            raise ValueError(f"row2 {self.row2!r}: one of {', '.join(ROW2_FORMS)}")
 
 
 @dataclass(frozen=True)

@@ -162,7 +162,7 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
     far = Pose(start[0] + 4.0, start[1] + 1.0, -np.pi / 2)
     plan_path(start, far, -1.0, vf, game, agent.r)  # warm-up before the game starts
     evasion = Evasion(game, vf, agent.r, float(p["plan_every_s"]),
-                      PlannerConfig(clearance=float(p["clearance"])))
+                      PlannerConfig(clearance=float(p["clearance"]), row2=str(p["row2"])))
     latest: dict = {}
     faults_heard = {"n": 0}
 

@@ -37,17 +37,17 @@ from .figures import draw
 from .report import Referee, build_report, save
 
 def scenario_params(seed: int, speedup: float, turn_x1: float | None,
-                    clearance: float = 0.25) -> dict:
+                    clearance: float, row2: str) -> dict:
     """Sec. 7.4's parameters and start poses (common/leftturn/params, the set the batch run
     uses); the turn point drawn from the seed. The graph's schema (common/graph) has checked
-    seed, speedup, turn_x1 and clearance."""
+    seed, speedup, turn_x1, clearance and row2 (Eq. 7.41's second row, the evader's planner)."""
     rng = np.random.default_rng(seed)
     tx = float(rng.uniform(*SEC_7_4.turn_x1_range)) if turn_x1 is None else float(turn_x1)
     if not (0.5 <= tx <= SEC_7_4.pursuer0[0]):
         raise InvalidParameter(f"turn_x1 must be in [0.5, {SEC_7_4.pursuer0[0]:g}] m, got {tx:g}")
     return {**SEC_7_4.service_params(), "turn_x1": tx, "speedup": float(speedup), "seed": seed,
             # beyond l: the batch's 0.15 m (true states) plus what the EKFs and the tracker miss
-            "clearance": float(clearance)}
+            "clearance": float(clearance), "row2": str(row2)}
 
 
 def calibrate(run_dir, seed: int) -> str:
@@ -116,7 +116,8 @@ class LeftTurnHooks(Hooks):
 
     def prepare(self, L: Launch) -> None:
         gp = L.graph.params
-        L.params = scenario_params(gp["seed"], gp["speedup"], gp["turn_x1"], gp["clearance"])
+        L.params = scenario_params(gp["seed"], gp["speedup"], gp["turn_x1"], gp["clearance"],
+                                   gp["row2"])
         self.simulated = simulated_robots(L.graph)
         L.params["cricket_map"] = calibrate(L.run_dir, L.params["seed"])
         self.ref = Referee(L.params["l"], {r: "sim" if r in self.simulated else "ekf"

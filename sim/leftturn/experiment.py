@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ...common.pursuit.game import Pose, to_reduced
-from ...common.leftturn.params import SEC_7_4
+from ...common.leftturn.params import ROW2_FORMS, SEC_7_4
 from ...common.leftturn.values import scenario_value
 from ...common.leftturn.planner import PlannerConfig
 from ...common.leftturn.road import ROAD_X1, ROAD_X2, lane_centre
@@ -66,8 +66,8 @@ def run(samples: int, seed: int, out: Path, progress=True, turn: str = "start",
         raise ExperimentError(f"samples must be > 0, got {samples}")
     bounds = OMEGAS[omega]
     rng = np.random.default_rng(seed)
-    if row2 not in ("printed", "difference"):
-        raise ExperimentError(f"unknown row2 {row2!r}: one of printed, difference")
+    if row2 not in ROW2_FORMS:
+        raise ExperimentError(f"unknown row2 {row2!r}: one of {', '.join(ROW2_FORMS)}")
     if not guard:
         cfg = PlannerConfig(clearance=None, row2=row2)
     else:
