@@ -243,12 +243,14 @@ def test_fig_7_9_sides_and_the_uncontrolled_crash():
 
 def test_success_is_reaching_t_a_not_the_pursuer_leaving_the_road():
     """Sec. 7.2.2: success is the evader on T_ss at a state the pursuer cannot reach. The old
-    judge called any instant with the pursuer off the road a success, wherever the evader was."""
-    from swerve.common.leftturn.road import judge, judge_t_a
+    judge (gone: the batch and the live referee share judge_t_a) called any instant with the
+    pursuer off the road a success, wherever the evader was."""
+    from swerve.common.leftturn import road
+    from swerve.common.leftturn.road import judge_t_a
+    assert not hasattr(road, "judge")  # one criterion
     ve = vp = 0.038
     gone = (2.35, -1.5)  # the pursuer below the road after its left turn
     swerved = np.array([2.0, 1.5, np.pi / 2])  # evader in the pursuer's lane
-    assert judge(swerved, gone, 0.33) == "success"  # today's criterion
     assert judge_t_a(swerved, gone, 0.33, ve, vp) is None  # not back on its lane's path
     crooked = np.array([3.0, 0.535, np.pi / 2 + 0.4])  # on the centre line, heading off it
     assert judge_t_a(crooked, gone, 0.33, ve, vp) is None

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from helpers import run_cli, wait_until
+from swerve.common.leftturn.road import judge_t_a, success_definition
+from swerve.hw.oi_packets import PROFILES, Model
 
 
 def _swerve(*args, timeout=300):
@@ -25,8 +27,12 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     rep = json.loads((out / "report.json").read_text())
     assert rep["outcome"] == "success", rep
-    assert rep["min_separation_m"] > 0.4  # l = 0.33; the batch run of this case passes at 0.49
-    assert 100 < rep["maneuver_time_s"] < 140
+    assert rep["min_separation_m"] > 0.4  # l = 0.33; the batch run of this case passes at 0.48
+    # judged as the batch is (road.judge_t_a, Sec. 7.2.2's T_a; the end-time check below):
+    # the batch run of this case reaches T_a at 71.5 s, a live one at 104.8 s (its tracker
+    # swings +-0.4 rad about the lane before it settles within 0.15 rad)
+    assert rep["success_definition"] == success_definition(0.33, 400.0)
+    assert 60 < rep["maneuver_time_s"] < 135
     # the pursuer broadcast its fault once it began to turn, (5.35 - 4.8) / 0.038 = 14.5 s
     assert rep["t_fault_s"] == pytest.approx(14.5, abs=3.0)
     assert rep["t_star_s"] > rep["t_fault_s"] and rep["plans_against_pursuer"] > 0
@@ -49,11 +55,25 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
         assert sent <= li["lines"] and 0.6 * sent < agent["ranges_used"] + agent["ekf_rejected"] <= sent
         assert agent["stale_ranges"] == 0
     assert rep["failed"] == [] and not any(rep["restarts"].values())
+    # the seed's pair (deploy/left-turn.toml: a Roomba 560 evader, a Create pursuer), each
+    # driven through its own profile -- as the simulated robot saw the driver's bytes
+    for r, model, odometry in (("evader", "roomba500", {43, 44}), ("pursuer", "create", {19, 20})):
+        drv, line = rep["drivers"][r], rep["drivers"][r]["sim_line"]
+        assert drv["model"] == model == line["model"]
+        assert drv["baud"] == line["line_baud"] == line["baud"] == PROFILES[Model(model)].baud
+        assert line["bytes_wrong_baud"] == 0 and odometry <= set(line["stream_ids"])
+        assert line["opcodes"]["145"] > 100  # Drive Direct, every command period
     assert (out / "trajectory.png").stat().st_size > 20_000
     tr = np.load(out / "trajectories.npz")
+    e, y = tr["true_evader"], tr["true_pursuer"]
+    # the true poses at the end are in T_a (the referee stopped there), 2 s before they were not
+    def judged(t):
+        i, j = np.abs(e[:, 0] - t).argmin(), np.abs(y[:, 0] - t).argmin()
+        return judge_t_a(e[i, 1:], y[j, 1:3], 0.33, rep["params"]["ve"], rep["params"]["vp"])
+    t_end = rep["maneuver_time_s"]
+    assert judged(t_end + 0.5) == "success" and judged(t_end - 2.0) is None
     # the evader really drove through its driver: from its start along its lane
-    e = tr["true_evader"]
-    assert e[0, 1] == pytest.approx(0.46, abs=0.02) and e[-1, 1] > 3.5
+    assert e[0, 1] == pytest.approx(0.46, abs=0.02) and e[-1, 1] > 2.8  # batch: 3.14 at T_a
     assert (e[:, 2] > 0.0).all() and (e[:, 2] < 1.07).all()
     # the robots were left stopped in Passive by their drivers
     for r in ("evader", "pursuer"):
@@ -86,7 +106,7 @@ def _run_and_kill(tmp_path, victim, after_s=4.0, speedup=8):
     assert p.returncode == 0, stdout[-2000:] + stderr[-2000:]
     rep = json.loads((out / "report.json").read_text())
     assert rep["restarts"][victim] == 1 and rep["failed"] == []
-    assert rep["outcome"] in ("success", "collision", "left_road")
+    assert rep["outcome"] in ("success", "collision", "left_omega")
     return out, rep
 
 

@@ -1,5 +1,6 @@
 """The road of Sec. 7.4 and the robots' frames: lanes, the odometry -> road frame map, the
-fault test of Sec. 7.3.2 and the outcome of a maneuver. Pure, no I/O.
+fault test of Sec. 7.3.2 and the outcome of a maneuver (judge_t_a, for the batch and the live
+run alike). Pure, no I/O.
 
 Road frame: x1 along the road, x2 across it, headings from +x2 towards +x1 (Eq. 7.24). A robot's
 odometry frame (the OI driver's) starts at its start pose with x forward and theta CCW.
@@ -17,6 +18,17 @@ ROAD_X2 = (0.0, 2.14)  # Sec. 7.4: two counter-flow lanes of 1.07 m
 ROAD_X1 = (0.0, 5.8)  # Sec. 7.4: Omega's left and right bounds
 EVADER_LANE = (0.0, 1.07)
 PURSUER_LANE = (1.07, 2.14)
+# judge_t_a's outcomes, then the time limit's: the batch (sim/leftturn) and the live referee
+# (services/leftturn/scenario) decide a maneuver by this one criterion
+OUTCOMES = ("success", "collision", "left_omega", "timeout")
+SUCCESS_DEFINITION = (
+    "the evader reaches T_a (Sec. 7.2.2): on its lane's path T_ss (centre line x2 = {c:.3f} m, "
+    "within 0.15 m and 0.15 rad of it, heading +x1) at a state the pursuer cannot reach whatever "
+    "it does (|e(tau) - y| - vp*tau > l along the rest of the lane path to x1 = {x1max} m), "
+    "or crossing Omega's right bound x1 = {x1max} m on that path (T_a 'on the right boundary', "
+    "Sec. 7.4), never closer than l = {l} m to the pursuer, never outside Omega (x1 in [0, 5.8], "
+    "x2 in [0, 2.14]) otherwise, within t_max = {tmax:g} s; the pursuer leaving the road does "
+    "not count")
 
 
 def off_course(pose: np.ndarray, course: np.ndarray, max_heading: float = 0.15,
@@ -53,20 +65,6 @@ def turn_rate_ccw(v: float, d: float, r: float) -> float:
     return -Car(v, r).turn_rate(d)
 
 
-def judge(evader: np.ndarray, pursuer: np.ndarray, l: float,
-          road_x2: tuple = ROAD_X2, road_x1: tuple = (0.0, 5.8)) -> str | None:
-    """The outcome of Sec. 7.4 at one instant from the true positions, or None while the
-    maneuver goes on: collision (closer than l), left_road (the evader off x2 in the road),
-    success (the pursuer has left the road)."""
-    if math.hypot(evader[0] - pursuer[0], evader[1] - pursuer[1]) <= l:
-        return "collision"
-    if not (road_x2[0] <= evader[1] <= road_x2[1]):
-        return "left_road"
-    if pursuer[1] < road_x2[0] - 0.5 or pursuer[0] < road_x1[0] - 0.5:
-        return "success"
-    return None
-
-
 def lane_centre(lane: tuple = EVADER_LANE) -> float:
     """T_ss of Sec. 7.4: "the center of the evader's lane"."""
     return 0.5 * (lane[0] + lane[1])
@@ -87,6 +85,11 @@ def pursuer_cannot_reach(evader: np.ndarray, pursuer: tuple, l: float, ve: float
     return bool(np.all(np.hypot(dx, dy) - vp * tau > l))
 
 
+def success_definition(l: float, t_max: float) -> str:
+    """judge_t_a's success in words, with the numbers of the run (region.json, report.json)."""
+    return SUCCESS_DEFINITION.format(c=lane_centre(), x1max=ROAD_X1[1], l=l, tmax=t_max)
+
+
 def judge_t_a(evader: np.ndarray, pursuer: tuple, l: float, ve: float, vp: float,
               road_x1: tuple = ROAD_X1, road_x2: tuple = ROAD_X2,
               lane: tuple = EVADER_LANE) -> str | None:
@@ -97,7 +100,7 @@ def judge_t_a(evader: np.ndarray, pursuer: tuple, l: float, ve: float, vp: float
     lane's path T_ss -- within the
     fault test's tolerances of off_course of the lane's centre line, heading +x1 -- at a
     state the pursuer cannot reach, pursuer_cannot_reach). Whether the pursuer left the road
-    does not enter."""
+    does not enter. The one criterion of the batch runs and of the live referee."""
     if math.hypot(evader[0] - pursuer[0], evader[1] - pursuer[1]) <= l:
         return "collision"
     on_path = not off_course(evader, np.array([evader[0], lane_centre(lane), math.pi / 2]))

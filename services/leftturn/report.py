@@ -16,6 +16,7 @@ import numpy as np
 
 from ...common import messages as M
 from ...common.graph import ROBOTS
+from ...common.leftturn.road import success_definition
 from ..runtime import read_stats, summary
 
 
@@ -107,9 +108,12 @@ def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: l
         stream = st.get("stream") or {}
         # the driver's counts are its last incarnation's (see restarts); the simulator's count
         # is every frame the robot sent
-        drivers[r] = {"frames": stream.get("frames"), "bytes_dropped": stream.get("bytes_dropped"),
-                      "sim_frames_sent": ref.stats_of(run_dir, f"world-{r}").get("sim", {}).get(
-                          "frames"),
+        world = ref.stats_of(run_dir, f"world-{r}")
+        drivers[r] = {"model": st.get("model"), "baud": st.get("baud"),
+                      "frames": stream.get("frames"), "bytes_dropped": stream.get("bytes_dropped"),
+                      "sim_frames_sent": world.get("sim", {}).get("frames"),
+                      # a simulated robot's view of the driver's bytes (None for a real one)
+                      "sim_line": world.get("host_side"),
                       "bad_checksum": stream.get("bad_checksum"),
                       "reconnects": st.get("reconnects"), "watchdog_stops": st.get("watchdog_stops"),
                       "faults": st.get("faults"), "rejected": st.get("rejected")}
@@ -120,7 +124,10 @@ def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: l
                else summary([]) for r in ROBOTS}
     first_fault = next((t for who, t, *_ in faults if who == "pursuer"), None)
     return {
-        "outcome": outcome,  # success | collision | left_road | timeout | interrupted
+        # road.judge_t_a's success | collision | left_omega, or timeout | interrupted | estop |
+        # ended | failed; success_definition says what success was (the batch's region.json too)
+        "outcome": outcome,
+        "success_definition": success_definition(p["l"], p["t_max"]),
         "min_separation_m": None if not math.isfinite(min_sep) else min_sep,
         "maneuver_time_s": t_end if outcome == "success" else None,
         "plan_ms": ev.get("plan_ms", summary([])),

@@ -6,8 +6,9 @@ supervised process. A robot without a world node is real: its drivers open the g
 `port`s, checked before anything starts (services/check_hw: the device exists, answers, and
 is the graph's `model`; the listener prints Cricket lines), else one line naming the device
 and exit 2. The launcher of the starting machine is the referee: from the simulators' true
-poses -- a real robot's is its agent's EKF estimate -- it judges the outcome
-(common/leftturn/road), ends the game and writes the report (services/leftturn/report).
+poses -- a real robot's is its agent's EKF estimate -- it judges the outcome by the batch's
+criterion (common/leftturn/road.judge_t_a: success = the evader reaches T_a, Sec. 7.2.2), ends
+the game and writes the report (services/leftturn/report).
 
 deploy/left-turn.toml is every node on one machine (`swerve run --scenario left-turn`),
 deploy/left-turn-two-robots.toml each robot's nodes on its own computer (Fig. 7.3),
@@ -26,7 +27,7 @@ from ...common import messages as M
 from ...common.errors import InvalidParameter
 from ...common.graph import ROBOTS, Graph, Node
 from ...common.leftturn.params import SEC_7_4
-from ...common.leftturn.road import judge
+from ...common.leftturn.road import judge_t_a
 from ...sim.cricket import CricketSystem
 from ...sim.cricket_listener import default_ids
 from ..cricket import beacon_map
@@ -214,7 +215,8 @@ class LeftTurnHooks(Hooks):
                 if t > last_t:
                     last_t = t
                     min_sep = min(min_sep, math.hypot(e[0] - y[0], e[1] - y[1]))
-                    outcome = judge(e, y, p["l"])
+                    # the batch's criterion (Sec. 7.2.2's T_a): one judge for both
+                    outcome = judge_t_a(e, (y[0], y[1]), p["l"], p["ve"], p["vp"])
                     if outcome is None and t > p["t_max"]:
                         outcome = "timeout"
                     if outcome is not None:

@@ -3,7 +3,7 @@
 Evader starts uniform over Omega, heading along the road: omega="road" is Fig. 7.6's road region
 (x1 in [0, 5.8], x2 in [0, 2.14], Sec. 7.4), omega="lane" the earlier lane-only region (x1 in
 [0, 3.5], x2 in [0.1, 1.0]), kept as a separately named result. Success is the evader reaching
-T_a (Sec. 7.2.2; common/leftturn/road.judge_t_a, SUCCESS_DEFINITION) within t_max.
+T_a (Sec. 7.2.2; common/leftturn/road.judge_t_a, success_definition) within t_max.
 turn="start" is Fig. 7.8's setup: the pursuer turns (u = -1) from y(t0) and "the evader
 takes evasive action from the start of the game"; turn="random": the pursuer turns at a point
 uniform in x1 in [4.5, 5.35] and the evader learns of it from the fault broadcast, as in the
@@ -28,21 +28,10 @@ from ...common.pursuit.game import Pose, to_reduced
 from ...common.leftturn.params import ROW2_FORMS, SEC_7_4
 from ...common.leftturn.values import scenario_value
 from ...common.leftturn.planner import PlannerConfig
-from ...common.leftturn.road import ROAD_X1, ROAD_X2, lane_centre
+from ...common.leftturn.road import OUTCOMES, ROAD_X1, ROAD_X2, success_definition
 from .sim import Scenario, region_of, simulate, simulate_uncontrolled
 
 OMEGAS = {"road": (ROAD_X1, ROAD_X2), "lane": ((0.0, 3.5), (0.1, 1.0))}
-OUTCOMES = ("success", "collision", "left_omega", "timeout")
-SUCCESS_DEFINITION = (
-    "the evader reaches T_a (Sec. 7.2.2): on its lane's path T_ss (centre line x2 = {c:.3f} m, "
-    "within 0.15 m and 0.15 rad of it, heading +x1) at a state the pursuer cannot reach whatever "
-    "it does (|e(tau) - y| - vp*tau > l along the rest of the lane path to x1 = {x1max} m), "
-    "or crossing Omega's right bound x1 = {x1max} m on that path (T_a 'on the right boundary', "
-    "Sec. 7.4), never closer than l = {l} m to the pursuer, never outside Omega (x1 in [0, 5.8], "
-    "x2 in [0, 2.14]) otherwise, within t_max = {tmax:g} s; the pursuer leaving the road does "
-    "not count")
-
-
 class ExperimentError(ValueError):
     """Bad experiment parameters (an unknown omega, samples <= 0)."""
 
@@ -100,8 +89,7 @@ def run(samples: int, seed: int, out: Path, progress=True, turn: str = "start",
     p = SEC_7_4
     res = {"success_fraction": ok / samples, "samples": samples, "ci95": [lo, hi],
            "seed": seed, "omega": omega, "omega_bounds": [list(b) for b in bounds],
-           "success_definition": SUCCESS_DEFINITION.format(
-               c=lane_centre(), x1max=ROAD_X1[1], l=p.l, tmax=p.t_max),
+           "success_definition": success_definition(p.l, p.t_max),
            "turn": turn, "guard": guard,
            "clearance": cfg.clearance, "eq_7_41_row2": cfg.row2,
            "outcomes": {o: sum(r["outcome"] == o for r in rows) for o in OUTCOMES},
