@@ -107,6 +107,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     finally:
         robot.close()
         stats = {
+            "model": robot.model.value, "baud": robot.link.baud,  # the profile it drove with
             "faults": faults, "rejected": rejected, "watchdog_stops": robot.watchdog_stops,
             "estop": estop,
             "stream": vars(robot.stream_stats) if robot.stream_stats else None,

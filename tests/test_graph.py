@@ -194,7 +194,7 @@ def test_a_hardware_graph_names_its_real_devices(tmp_path):
     names = {n.name for n in g.nodes}
     assert "world-evader" in names and "world-pursuer" not in names
     pursuer = g.node("irobot-pursuer").params
-    assert pursuer["port"] == "/dev/ttyUSB0" and pursuer["model"] == "create2"
+    assert pursuer["port"] == "/dev/ttyUSB0" and pursuer["model"] == "create"
     assert g.node("cricket-pursuer").params["port"] == "/dev/ttyUSB1"
     assert g.node("irobot-evader").params["port"] is None  # its world's pty
     text = hil.read_text()
@@ -202,7 +202,7 @@ def test_a_hardware_graph_names_its_real_devices(tmp_path):
         ('port = "/dev/ttyUSB0"', "", r"nodes\.irobot-pursuer\.port is missing: no world-pursuer"),
         ('port = "/dev/ttyUSB1"', "", r"nodes\.cricket-pursuer\.port is missing"),
         ('port = "/dev/ttyUSB0"', "port = 7", "irobot-pursuer.port = 7 is not a string"),
-        ('model = "create2"                # roomba500', 'model = "roomba560"  #',
+        ('model = "create"                 # roomba500', 'model = "roomba560"  #',
          "model = 'roomba560' is not one of create, roomba500, create2"),
         ('# beacons = [', 'beacons = "1" # [', r"beacons = '1' is not a non-empty list"),
         ('name = "irobot-evader"\nmachine = "lab"',

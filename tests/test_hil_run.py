@@ -27,11 +27,12 @@ HIL = (Path(__file__).resolve().parents[1] / "deploy" / "left-turn-hil.toml").re
 PURSUER0 = (5.35, 1.576)  # Sec. 7.4's pursuer start: where the standalone listener sits
 
 
-def hil_graph(tmp_path, robot_port: str, listener_port: str, model: str = "create2") -> Path:
+def hil_graph(tmp_path, robot_port: str, listener_port: str, model: str = "create") -> Path:
     head, tail = HIL.split('name = "irobot-pursuer"')  # the real robot's nodes follow
+    assert 'model = "create" ' in tail  # the shipped graph's real pursuer: the seed's Create
     tail = tail.replace('"/dev/ttyUSB0"', json.dumps(robot_port), 1).replace(
         '"/dev/ttyUSB1"', json.dumps(listener_port), 1).replace(
-        'model = "create2"', f'model = "{model}"', 1)
+        'model = "create" ', f'model = "{model}" ', 1)
     text = head + 'name = "irobot-pursuer"' + tail
     assert robot_port in text and listener_port in text  # `swerve run` picks a free bus port
     path = tmp_path / "hil.toml"
@@ -59,7 +60,7 @@ def stop(p: subprocess.Popen) -> None:
 
 
 def test_hil_graph_with_a_standalone_robot_and_listener_and_the_estop(tmp_path):
-    """The pursuer is `robot-sim` (a Roomba 500, the model the graph copy names) and a
+    """The pursuer is `robot-sim` (a Create, the seed's model the graph names) and a
     `cricket-sim` at its start; its drivers open their device paths, its EKF reads the
     listener through the cricket service; the evader is simulated. Two seconds into the game
     the e-stop: the standalone robot's own record shows it drove and then stood still."""
@@ -69,14 +70,14 @@ def test_hil_graph_with_a_standalone_robot_and_listener_and_the_estop(tmp_path):
     from swerve.services.estop import send
 
     rec = tmp_path / "robot.csv"
-    robot, rport = device(["robot-sim", "--model", "roomba500", "--record", str(rec)])
+    robot, rport = device(["robot-sim", "--model", "create", "--record", str(rec)])
     listener, lport = device(["cricket-sim", "--pose", *map(str, PURSUER0), "--seed", "3"])
     out = tmp_path / "run"
     run = None
     seen: list = []
     s = sub = None
     try:
-        graph = hil_graph(tmp_path, rport, lport, model="roomba500")
+        graph = hil_graph(tmp_path, rport, lport)  # the seed's Create, as the graph says
         run = subprocess.Popen([*CLI, "run", "--graph", str(graph), "--speedup", "8",
                                 "--seed", "2", "--headless", "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -166,7 +167,7 @@ def test_a_robot_of_another_model_is_refused(tmp_path, listener):
 def test_a_listener_that_prints_nothing_is_refused(tmp_path):
     master, slave = os.openpty()
     try:
-        with RobotSim("create2") as sim:
+        with RobotSim("create") as sim:  # the graph's model: the listener is what fails
             line = _run_refused(tmp_path, hil_graph(tmp_path, sim.port, os.ttyname(slave)))
             assert sim.state.mode == 1 and sim.state.v_left == 0  # checked, left in Passive
     finally:

@@ -7,9 +7,12 @@ physics at the robot's true pose at each reception; its beacon rates are `speedu
 real ones, so in scenario time the listener hears as often as a real one.
 
 Keys (under swerve/<game>/): `world` (WorldPose, source "sim": the true road-frame pose, for the
-referee and the pictures). The robot's true motion is the simulator's wheel kinematics from the
+referee and the pictures). The robot is the graph's `model` (its irobot node's, the one place:
+services/leftturn/scenario passes it on), with that model's baud, wheelbase and packets
+(hw/oi_packets.PROFILES). The robot's true motion is the simulator's wheel kinematics from the
 commands the driver sends; `record` (params) is the simulator's own record of it
-(sim/oi/pty.RECORD_HEADER), written by the simulator as it ticks.
+(sim/oi/pty.RECORD_HEADER), written by the simulator as it ticks; its stats' `host_side` what the
+driver did on the line (the rate it set, its commands by opcode, the packets it streamed).
 """
 
 from __future__ import annotations
@@ -64,6 +67,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
             "final_mode": sim.state.mode, "final_wheels_mm_s": [sim.state.v_left,
                                                                 sim.state.v_right],
             "sim": dict(sim.counters), "listener": dict(listener.counters),
+            # the model's bytes as the robot saw them: line rate, opcodes, streamed packets
+            "host_side": sim.host_side(),
             "tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
             "messages": bus.stats_dict()}
         write_stats(cfg["out"], f"world-{name}", stats)

@@ -73,17 +73,29 @@ class OIDevice:
         self.state = SimState(mode=power_on_mode)
         self.faults = Faults()
         self.counters = {"unknown_opcode": 0, "rejected_passive": 0, "ignored_off": 0,
-                         "frames": 0, "over_budget": 0, "tick_misses": 0, "bytes_in": 0}
+                         "frames": 0, "over_budget": 0, "tick_misses": 0, "bytes_in": 0,
+                         "bytes_wrong_baud": 0}
+        # what the host sent, as the robot saw it: the commands executed, by opcode, and the
+        # line rate the host's port was set to (None: not known, e.g. bytes fed directly)
+        self.opcodes: dict[int, int] = {}
+        self.line_baud: int | None = None
         self.lock = threading.RLock()
         self._outbox = bytearray()
         self._pending = bytearray()
         self._baud_at: tuple[float, int] | None = None
 
     # ------------------------------------------------------------------ endpoint side
-    def feed(self, data: bytes, now: float) -> None:
-        """Bytes the host wrote, at monotonic time `now`."""
+    def feed(self, data: bytes, now: float, line_baud: int | None = None) -> None:
+        """Bytes the host wrote, at monotonic time `now`; `line_baud` the rate the host's side
+        of the line was set to. Bytes at another rate than the robot's are counted
+        (`bytes_wrong_baud`: a real robot would read garbage) and still decoded, so a test can
+        see a driver's wrong rate without the simulator hiding the rest."""
         with self.lock:
             self.counters["bytes_in"] += len(data)
+            if line_baud is not None:
+                self.line_baud = line_baud
+                if line_baud != self.baud:
+                    self.counters["bytes_wrong_baud"] += len(data)
             for b in data:
                 self._byte(b, now)
 
@@ -251,6 +263,7 @@ class OIDevice:
             return
         cmd = bytes(pend)
         pend.clear()
+        self.opcodes[cmd[0]] = self.opcodes.get(cmd[0], 0) + 1
         self._execute(cmd, now)
 
     def _execute(self, cmd: bytes, now: float) -> None:

@@ -13,12 +13,17 @@ from __future__ import annotations
 import os
 import select
 import tempfile
+import termios
 import threading
 import time
 import tty
 
 from ...hw.oi_packets import Model
 from .device import TICK_S, OIDevice
+
+
+_BAUDS = {getattr(termios, f"B{b}"): b for b in (300, 600, 1200, 2400, 4800, 9600, 19200,
+                                                 38400, 57600, 115200, 230400)}
 
 
 class PtyEndpoint:
@@ -39,6 +44,15 @@ class PtyEndpoint:
             os.unlink(tmp)
         os.symlink(os.ttyname(slave), tmp)
         os.replace(tmp, self.link)
+
+    def line_baud(self) -> int | None:
+        """The rate the host set its side of the line to (a pty's master sees the slave's
+        termios), None if the port is closed or the rate is not a standard one."""
+        try:
+            speed = termios.tcgetattr(self.master)[5]  # ospeed
+        except (termios.error, OSError, ValueError):
+            return None
+        return _BAUDS.get(speed)
 
     def close(self) -> None:
         for fd in (self.master, self._slave):
@@ -114,6 +128,17 @@ class RobotSim:
     def counters(self) -> dict:
         return self.device.counters
 
+    def host_side(self) -> dict:
+        """What the host's driver did on the line, seen from the robot: the line rate it set,
+        the bytes at another rate than the robot's, the commands by opcode, the packets it
+        asked the stream for (the simulator's record of each model's bytes)."""
+        d = self.device
+        with d.lock:
+            return {"model": d.model.value, "baud": d.baud, "line_baud": d.line_baud,
+                    "bytes_wrong_baud": d.counters["bytes_wrong_baud"],
+                    "opcodes": {str(k): v for k, v in sorted(d.opcodes.items())},
+                    "stream_ids": list(d.state.stream_ids)}
+
     def pose(self) -> tuple[float, float, float]:
         return self.device.pose()
 
@@ -176,7 +201,7 @@ class RobotSim:
                     except OSError:
                         data = b""
                     if data:
-                        dev.feed(data, time.monotonic())
+                        dev.feed(data, time.monotonic(), self.endpoint.line_baud())
             now = time.monotonic()
             dev.tick(now - last, now)
             last = now
