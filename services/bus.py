@@ -131,7 +131,10 @@ class Bus:
     graph, "declared": {"game", "inputs", "outputs"} -- its topics under the graph's game; a
     subscription or publication outside them is an UndeclaredTopic error."""
 
-    def __init__(self, name: str, game: str, config: dict) -> None:
+    def __init__(self, name: str, game: str, config: dict, announce: bool = True) -> None:
+        """announce=False: the node's liveliness token (what a launcher takes for "alive") is
+        declared only by `announce()`, once the node has subscribed and warmed up -- else a
+        launcher may start the game before the node hears its `event`s."""
         self.name, self.game = name, game
         config = dict(config)
         declared = config.pop("declared", None)
@@ -154,7 +157,14 @@ class Bus:
         self._last_seq: dict[tuple[str, str], int] = {}
         self._subs = []
         self._lock = threading.Lock()
-        self._token = self.session.liveliness().declare_token(self.key(f"alive/{name}"))
+        self._token = None
+        if announce:
+            self.announce()
+
+    def announce(self) -> None:
+        """Declare this node alive (once)."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(self.key(f"alive/{self.name}"))
 
     def key(self, topic: str) -> str:
         return f"swerve/{self.game}/{topic}"
@@ -302,7 +312,8 @@ class Bus:
     def close(self) -> None:
         self._closed = True
         try:
-            self._token.undeclare()
+            if self._token is not None:
+                self._token.undeclare()
             self.session.close()
         except Exception:
             pass

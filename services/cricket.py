@@ -7,7 +7,7 @@ the same way), `stale_s` (a beacon unheard for longer is left out), `range_perio
 BeaconRanges, divided by `speedup` like every left-turn period). Defaults: the graph's
 (common/graph, node kind cricket-{robot}).
 
-Keys under swerve/<game>/robot/<name>/: `ranges` (BeaconRanges, once the game has started:
+Keys under swerve/<game>/robot/<name>/: `ranges` (BeaconRanges, from the game's start to its end:
 t is scenario time, the world service's convention; each carries the beacons received since
 the previous one, each reception once -- the EKF must not count a held distance as a new
 measurement -- and none when nothing new came) and `event` (a fault `link_lost` when the
@@ -86,8 +86,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
     from .bus import Bus  # after the port opened: a missing device is exit 2 before the bus
     from .runtime import Pacer, ScenarioClock, write_stats
     clock = ScenarioClock(speedup)
-    bus = Bus(f"cricket-{name}", cfg["game"], cfg["bus"])  # the game's `event`: its start
-    bus.subscribe("event", clock.on_event)
+    bus = Bus(f"cricket-{name}", cfg["game"], cfg["bus"], announce=False)
+    bus.subscribe("event", clock.on_event)  # the game's start and end
+    bus.announce()  # alive once it hears the start (services/leftturn/agents)
     pacer = Pacer(float(p.get("range_period", DEFAULTS["range_period"])) / speedup)
     sent, receptions, empty, unknown, faults = 0, 0, 0, set(), []
     published: dict = {}  # beacon -> receptions sent
@@ -109,8 +110,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
             for b in set(fresh) - set(beacons) - unknown:
                 unknown.add(b)
                 fault("unknown_beacon", {"beacon": b})
-            if not clock.started:
-                continue
+            if not clock.started or clock.ended.is_set():
+                continue  # ranges while the game is on: the agents stop at its end
             mask, rs = to_message_fields(new_receptions(fresh, published), beacons)
             if not mask:
                 empty += 1

@@ -72,6 +72,8 @@ class Agent:
             if self.clock.started:
                 yield self.clock.now()
 
+    t_first: float | None = None  # scenario time of this agent's first game tick
+
     def _begin(self, t: float) -> None:
         """The first tick of the game. On time: from the known start pose. Late (this agent
         was restarted): from the driver's odometry mapped from the start pose if the driver
@@ -79,6 +81,7 @@ class Agent:
         can pull in from anywhere in the room."""
         start = self.start
         self.begun = True
+        self.t_first = t
         self.t_last = self.t_ranges = t
         if not self.clock.late:
             self.ekf.init(start, std=(0.02, 0.02, 0.03))
@@ -132,7 +135,7 @@ def _setup(cfg: dict, name: str, v: float, r: float) -> tuple[Agent, Pacer]:
     hmap = load_map(p["cricket_map"])
     ekf = RobotEKF(v, r, float(p["dT"]), hmap)
     start = np.asarray(p["start"][name], dtype=float)
-    bus = Bus(f"lt-{name}", cfg["game"], cfg["bus"])
+    bus = Bus(f"lt-{name}", cfg["game"], cfg["bus"], announce=False)  # alive once ready
     agent = Agent(name, bus, clock, ekf, v, r, float(p["meas_period"]), hmap.table.shape[0],
                   start)
     bus.subscribe("event", clock.on_event)
@@ -146,6 +149,7 @@ def _finish(cfg: dict, agent: Agent, pacer: Pacer, extra: dict) -> None:
     stats = {"tick_misses": pacer.misses, "tick_jitter_ms": summary(pacer.jitter_ms),
              "stale_ranges": agent.stale, "ranges_used": agent.ranges_used,
              "rejected_ranges": agent.rejected_ranges, "joined_late": agent.clock.late,
+             "t_first_tick": agent.t_first,
              "ekf_rejected": agent.ekf.rejected, "messages": agent.bus.stats_dict(),
              "latency_ms": agent.bus.latency_summary(), **extra}
     write_stats(cfg["out"], f"lt-{agent.name}", stats)
@@ -171,6 +175,11 @@ def run_evader(cfg: dict, stop: threading.Event) -> int:
             latest["m"] = m
             faults_heard["n"] += 1
     agent.bus.subscribe("fault", on_fault)
+    # alive only now, subscribed and warmed up: a game started earlier would find this agent
+    # still planning its warm-up, or before its `event` subscription (it then joined at the
+    # referee's repeated start, one wall second = `speedup` scenario seconds late, and its
+    # robot stood still meanwhile: the pursuer of a live seed-4 run turned 11 s late)
+    agent.bus.announce()
     d = 0.0
     broadcasts = 0
     try:
@@ -202,6 +211,7 @@ def run_pursuer(cfg: dict, stop: threading.Event) -> int:
     heard = {"n": 0}
     agent.bus.subscribe("fault", lambda m: heard.__setitem__("n", heard["n"] + 1)
                         if m.robot != "pursuer" else None)
+    agent.bus.announce()  # alive once subscribed (run_evader)
     u = 0.0
     broadcasts = 0
     t_turn = None

@@ -135,6 +135,8 @@ def build_report(run_dir: Path, ref: Referee, p: dict, restarts: dict, failed: l
         "listeners": listeners,  # the Cricket listener drivers' counts
         "truth_source": dict(ref.sources),
         "t_fault_s": first_fault,
+        # each agent's first game tick (scenario time): when it began to drive its robot
+        "t_first_tick_s": {"evader": ev.get("t_first_tick"), "pursuer": pu.get("t_first_tick")},
         "t_star_s": ev.get("t_star"),
         "plans_against_pursuer": ev.get("plans_against_pursuer"),
         "ekf_error_m": err,

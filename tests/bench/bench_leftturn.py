@@ -46,6 +46,7 @@ def main() -> int:
                "ekf_error_m_p50": {r: rep["ekf_error_m"][r]["p50"] for r in rep["ekf_error_m"]},
                "ekf_error_m_p99": {r: rep["ekf_error_m"][r]["p99"] for r in rep["ekf_error_m"]},
                "ranges_used": {"evader": ev.get("ranges_used"), "pursuer": pu.get("ranges_used")},
+               "t_first_tick_s": rep.get("t_first_tick_s"),
                "wall_s": rep["wall_s"], "load_avg_1min": os.getloadavg()[0]}
         rows.append(row)
         print(f"seed {seed}: turn {row['turn_x1']:.2f} m -> {row['outcome']:9s} "
@@ -57,6 +58,8 @@ def main() -> int:
               f"{row['ekf_error_m_p50']['pursuer']:.3f} m  ranges used "
               f"{row['ranges_used']['evader']}/{row['ranges_used']['pursuer']}  stale "
               f"{sum(v or 0 for v in row['stale_ranges'].values())}"
+              f"  first ticks e/p {row['t_first_tick_s']['evader']:.2f}/"
+              f"{row['t_first_tick_s']['pursuer']:.2f} s"
               f"  wall {row['wall_s']:.1f} s  load {row['load_avg_1min']:.1f}", flush=True)
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "leftturn.json").write_text(json.dumps({"speedup": speedup, "clearance": clearance,
