@@ -11,8 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..common.errors import SwerveError
 from ..common.graph import PURSUIT
 
@@ -24,7 +22,7 @@ from .graph_loader import find_graph, shipped_names
 from .logs import DEFAULT_LEVEL, LEVELS
 from .recording_cli import add_launch_options, sidecars
 from .usage import OneLineParser as _Parser
-from .usage import UsageError
+from .usage import UsageError, interval, number, out_file
 
 
 def _spec(scenario: str, name: str, flag: str):
@@ -50,34 +48,8 @@ def _spec(scenario: str, name: str, flag: str):
 
 def _count(hi: int):
     """An integer in [1, hi] (a count with no graph parameter behind it)."""
-    def conv(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r} (range [1, {hi}])") \
-                from None
-        if not 1 <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{value} is out of range [1, {hi}]")
-        return value
-    return conv
-
-
-def _out_file(path: Path, flag: str, suffix: str) -> Path:
-    """A file to write: `suffix`, in an existing writable folder, not a folder itself."""
-    from .failsafe import fresh_out
-
-    if path.suffix != suffix:
-        raise UsageError(f"{flag} {path} must end in {suffix}")
-    if path.is_dir():
-        raise UsageError(f"{flag} {path} is a folder")
-    parent = path.absolute().parent
-    if not parent.is_dir():
-        raise UsageError(f"{flag} {path}: folder {parent} does not exist")
-    try:
-        fresh_out(parent / ".swerve-probe", flag)  # writable (not /proc, not read-only)
-    except SwerveError:
-        raise UsageError(f"{flag} {path}: folder {parent} is not writable") from None
-    return path
+    return number(int, f"not an integer: {{text!r}} (range [1, {hi}])",
+                  (interval(1, hi), f"{{value}} is out of range [1, {hi}]"))
 
 
 def _d(name: str, scenario: str = "pursuit") -> str:
@@ -280,6 +252,8 @@ def _graft(top, experiments) -> None:
 
 
 def _solve(args) -> dict:
+    import numpy as np
+
     from ..common.pursuit.game import Game
     from ..common.grid import Controls, Grid
     from ..common.pursuit.partition import update_partition
@@ -289,7 +263,7 @@ def _solve(args) -> dict:
     flag = "--ve" if args.what == "hji" else "--ve-hat"
     if not ve < args.vp:
         raise UsageError(f"{flag} {ve:g} must be below --vp {args.vp:g} (the game needs ve < vp)")
-    _out_file(args.out, "--out", ".npz")
+    out_file(args.out, "--out", ".npz")
     game = Game(args.vp, ve, args.r, args.l)
     grid = Grid(args.grid, args.bound)
     controls = Controls(args.n_u, args.n_d)
@@ -342,18 +316,9 @@ def _robot_sim(args) -> int:
     from ..sim.oi.pty import RobotSim
 
     if args.link is not None:
-        parent = args.link.absolute().parent
-        if not parent.is_dir():
-            raise UsageError(f"--link {args.link}: folder {parent} does not exist")
-        if args.link.is_dir():
-            raise UsageError(f"--link {args.link} is a folder")
-        from .failsafe import fresh_out
-        try:
-            fresh_out(parent / ".swerve-probe", "--link")
-        except SwerveError:
-            raise UsageError(f"--link {args.link}: folder {parent} is not writable") from None
+        out_file(args.link, "--link")
     if args.record is not None:
-        _out_file(args.record, "--record", ".csv")
+        out_file(args.record, "--record", ".csv")
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
@@ -564,7 +529,7 @@ def _main(argv: list[str]) -> int:
 
             if not args.file.is_file():
                 raise UsageError(f"no such file: {args.file}")
-            _out_file(args.out, "--out", ".png")
+            out_file(args.out, "--out", ".png")
             try:
                 out = plot_npz(args.file, args.out)
             except Exception as exc:  # whatever numpy/matplotlib make of a foreign file

@@ -24,25 +24,18 @@ import time
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import check_out, one_line
+from .usage import check_out, finite, interval, number, one_line
 
 NAME = "sensors"
 
 
-def _number(kind, lo=None, hi=None, lo_open=False):
-    def conv(text: str):
-        try:
-            v = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a {kind.__name__}: {text!r}") from None
-        if isinstance(v, float) and not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-        if lo is not None and (v <= lo if lo_open else v < lo):
-            raise argparse.ArgumentTypeError(f"must be {'>' if lo_open else '>='} {lo}: {text!r}")
-        if hi is not None and v > hi:
-            raise argparse.ArgumentTypeError(f"must be <= {hi}: {text!r}")
-        return v
-    return conv
+def _number(kind, lo, hi, lo_open=False):
+    """An argparse type: a finite `kind` in [lo, hi] (`lo_open`: (lo, hi])."""
+    return number(kind, f"not a {kind.__name__}: {{text!r}}",
+                  (finite, "not a finite number: {text!r}"),
+                  (interval(lo, lo_open=lo_open),
+                   f"must be {'>' if lo_open else '>='} {lo}: {{text!r}}"),
+                  (interval(hi=hi), f"must be <= {hi}: {{text!r}}"))
 
 
 def _build() -> argparse.ArgumentParser:

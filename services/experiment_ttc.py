@@ -23,12 +23,14 @@ import signal
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..common.graph import PURSUIT
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, check_out, one_line
+from .usage import UsageError, check_out, interval, number, one_line
+
+if TYPE_CHECKING:  # numpy is imported where used: `swerve --help` imports this module
+    import numpy as np
 
 NAME = "time-to-capture"
 VERSION = 1
@@ -46,32 +48,15 @@ def _default(name: str):
 
 
 def _int(lo: int, hi: int):
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}]: {text!r}")
-        return v
-    return conv
+    return number(int, "not an integer: {text!r}",
+                  (interval(lo, hi), f"must be in [{lo}, {hi}]: {{text!r}}"))
 
 
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0: {text!r}")
-    return v
-
-
-def _positive(text: str) -> float:
-    v = _seconds(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
-    return v
+_SECONDS = (interval(0, math.inf, hi_open=True),
+            "must be a finite number of seconds >= 0: {text!r}")
+_seconds = number(float, "not a number: {text!r}", _SECONDS)
+_positive = number(float, "not a number: {text!r}", _SECONDS,
+                   (interval(0, lo_open=True), "must be > 0: {text!r}"))
 
 
 def _latency(text: str) -> str:
@@ -203,12 +188,16 @@ def _collect(p, vf, games, cases, workers, label, flush):
 
 
 def _arrays(results: dict, cases) -> tuple[np.ndarray, dict]:
+    import numpy as np
+
     ks = np.array(sorted(results), dtype=int)
     return ks, {c: np.array([results[k][c] for k in ks], dtype=float) for c in cases}
 
 
 def summarise(ttc: dict, games_req: int, cases, wall_s: float, update_latency: str,
               complete: bool, extra: dict) -> dict:
+    import numpy as np
+
     from ..sim.pursuit_ttc import l1_pct
 
     n = len(next(iter(ttc.values()))) if ttc else 0
@@ -242,6 +231,8 @@ def _atomic(path: Path, write) -> None:
 
 
 def _vstar_at(vf, x0: np.ndarray) -> np.ndarray:
+    import numpy as np
+
     return np.array([vf.grid.interpolate(vf.V, x) for x in x0])
 
 
@@ -250,6 +241,8 @@ def _interrupt(signum, frame) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+
     from ..common.grid import Controls, Grid
     from ..sim import pursuit_ttc as T
     from .pursuit.value_cache import cached_value
@@ -317,6 +310,8 @@ def run(args) -> int:
 
 
 def _sweep_run(args, p, vf, t_start) -> int:
+    import numpy as np
+
     from ..sim import pursuit_ttc as T
 
     out: Path = args.out

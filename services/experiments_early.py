@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, check_out, one_line
+from .usage import UsageError, check_out, interval, number, one_line
 
 NAMES = ("static-game", "nash", "fuzzy")
 
@@ -53,33 +54,14 @@ def _build() -> argparse.ArgumentParser:
     return p
 
 
-def _positive(text: str) -> float:
-    v = _nonneg(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
-    return v
-
-
-def _nonneg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (v >= 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0: {text!r}")
-    return v
+_NONNEG = (interval(0, math.inf, hi_open=True), "must be a finite number >= 0: {text!r}")
+_nonneg = number(float, "not a number: {text!r}", _NONNEG)
+_positive = number(float, "not a number: {text!r}", _NONNEG,
+                   (interval(0, lo_open=True), "must be > 0: {text!r}"))
 
 
 def _int_at_least(lo: int):
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be >= {lo}: {text!r}")
-        return v
-    return conv
+    return number(int, "not an integer: {text!r}", (interval(lo), f"must be >= {lo}: {{text!r}}"))
 
 
 _NUMERIC_CHOICES = {"dt": float, "substeps": int, "target": float}

@@ -10,19 +10,13 @@ import sys
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, one_line
+from .usage import UsageError, interval, number, one_line
 
 COMMANDS = ("cricket-sim", "check-hw")
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 <= v <= 1000 or v != v:
-        raise argparse.ArgumentTypeError(f"{text} is out of range [0, 1000]")
-    return v
+_positive = number(float, "{text!r} is not a number",
+                   (interval(0, 1000), "{text} is out of range [0, 1000]"))
 
 
 def _build() -> argparse.ArgumentParser:

@@ -20,35 +20,22 @@ import sys
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, check_out, one_line
+from .usage import UsageError, check_out, interval, number, one_line, out_file
 
 COMMANDS = ("record", "topics", "echo", "replay", "report", "foxglove")
 EXIT_INTERRUPTED = 130
 
 
 def _positive(hi: float):
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not 0 < v <= hi:
-            raise argparse.ArgumentTypeError(f"{text} is out of range (0, {hi:g}]")
-        return v
-    return conv
+    """An argparse type: a number in (0, hi]."""
+    return number(float, "{text!r} is not a number",
+                  (interval(0, hi, lo_open=True), f"{{text}} is out of range (0, {hi:g}]"))
 
 
 def _integer(lo: int, hi: int, note: str = ""):
     """An argparse type: an integer in [lo, hi]."""
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"{v} is out of range [{lo}, {hi}]{note}")
-        return v
-    return conv
+    return number(int, "{text!r} is not an integer",
+                  (interval(lo, hi), f"{{value}} is out of range [{lo}, {hi}]{note}"))
 
 
 _port = _integer(0, 65535, " (0: any free port)")
@@ -57,21 +44,7 @@ _count = _integer(1, 10**9)
 
 def new_mcap(path: Path, flag: str) -> Path:
     """A recording to write: ends in .mcap, does not exist yet, its folder writable."""
-    from ..common.errors import SwerveError
-    from .failsafe import fresh_out
-
-    if path.suffix != ".mcap":
-        raise UsageError(f"{flag} {path} must end in .mcap")
-    if path.exists():
-        raise UsageError(f"{flag} {path} exists (a recording is never overwritten)")
-    parent = path.absolute().parent
-    if not parent.is_dir():
-        raise UsageError(f"{flag} {path}: folder {parent} does not exist")
-    try:
-        fresh_out(parent / ".swerve-probe", flag)
-    except SwerveError:
-        raise UsageError(f"{flag} {path}: folder {parent} is not writable") from None
-    return path
+    return out_file(path, flag, ".mcap", new=True)
 
 
 def add_launch_options(p: argparse.ArgumentParser) -> None:

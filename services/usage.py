@@ -1,12 +1,14 @@
 """The one-line rule every subcommand shares: bad input is one line on stderr and exit 2 before
-any work (argparse would print its usage block), Ctrl-C is exit 130."""
+any work (argparse would print its usage block), Ctrl-C is exit 130; and the argparse types
+(number, interval) and the output-file check every subcommand's options use."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from ..common.errors import SwerveError
 
@@ -63,3 +65,58 @@ def one_line(command: Callable[[], int]) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+
+
+Check = tuple[Callable[[Any], bool], str]
+
+
+def number(kind: type, not_kind: str, *checks: Check) -> Callable[[str], Any]:
+    """An argparse type: `kind(text)` (int or float), then each (test, message) in turn; the
+    first failed test's message is the error, formatted with `text` (as typed) and `value`
+    (as parsed). Each command keeps its own wording; the parsing and checking is this one."""
+    def conv(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(not_kind.format(text=text)) from None
+        for test, message in checks:
+            if not test(value):
+                raise argparse.ArgumentTypeError(message.format(text=text, value=value))
+        return value
+    return conv
+
+
+def interval(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False,
+             hi_open: bool = False) -> Callable[[float], bool]:
+    """The test `value` in [lo, hi] (`lo_open`/`hi_open`: that end excluded); NaN is never in."""
+    def test(v: float) -> bool:
+        return (lo < v if lo_open else lo <= v) and (v < hi if hi_open else v <= hi)
+    return test
+
+
+def finite(v: float) -> bool:
+    """The test: not NaN, not +-inf (an int always is: math.isfinite overflows on a huge one)."""
+    return isinstance(v, int) or math.isfinite(v)
+
+
+def out_file(path: Path, flag: str, suffix: str | None = None, *, new: bool = False) -> Path:
+    """A file to write (or a link to make), checked before any work: it ends in `suffix` (if
+    given), is not a folder (`new`: does not exist at all -- a recording is never
+    overwritten), and its folder exists and is writable (services/failsafe.fresh_out's test:
+    os.access says yes to root even on /proc and read-only mounts)."""
+    from .failsafe import fresh_out
+
+    if suffix is not None and path.suffix != suffix:
+        raise UsageError(f"{flag} {path} must end in {suffix}")
+    if new and path.exists():
+        raise UsageError(f"{flag} {path} exists (a recording is never overwritten)")
+    if path.is_dir():
+        raise UsageError(f"{flag} {path} is a folder")
+    parent = path.absolute().parent
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: folder {parent} does not exist")
+    try:
+        fresh_out(parent / ".swerve-probe", flag)
+    except SwerveError:
+        raise UsageError(f"{flag} {path}: folder {parent} is not writable") from None
+    return path

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from ..dynamics.car import Car
-from ..pursuit.game import Game
+if TYPE_CHECKING:  # imported where used: common/graph reads these numbers, and `swerve --help`
+    from ..dynamics.car import Car  # must not wait for numpy and numba to load
+    from ..pursuit.game import Game
 
 
 @dataclass(frozen=True)
@@ -37,15 +39,21 @@ class LeftTurnParams:
     @property
     def game(self) -> Game:
         """The reduced model the evader plans with (Prop. 5): vp, ve, r = r_p, l."""
+        from ..pursuit.game import Game
+
         return Game(self.vp, self.ve, self.rp, self.l)
 
     @property
     def evader_car(self) -> Car:
+        from ..dynamics.car import Car
+
         return Car(self.ve, self.re)
 
     @property
     def pursuer_car(self) -> Car:
         """Eq. 7.2: the pursuer's motion has the car's form with d = u."""
+        from ..dynamics.car import Car
+
         return Car(self.vp, self.rp)
 
     def service_params(self) -> dict:
