@@ -12,6 +12,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from helpers import wait_until
@@ -49,6 +50,10 @@ def test_game_keeps_pace_and_ends_in_capture(tmp_path):
         assert lat["n"] > 10 and lat["p50"] < 20.0, (topic, lat)
     assert rep["update_ms"]["n"] > 5
     assert rep["e2e_estimate_to_partition_ms"]["n"] > 5
+    # the pursuer predicts with the u the plant held (estimator.ControlHold): once the average
+    # has settled v_hat stays near ve = 1 (this seed reached 2.4 when it used the u just decided)
+    est = np.load(tmp_path / "run" / "trajectories.npz")["estimates"]
+    assert est[est[:, 0] >= 3.0, 1].max() < 1.5, est[:, 1].max()
     # Fig. 5.9 at run time: every update's partition was checked against Theorem 10
     th = rep["thm10"]
     assert th["ok"] + th["failed"] == rep["update_ms"]["n"] and th["ok"] > 0, th

@@ -1,15 +1,20 @@
 """The pursuer's estimator of Ch. 6 (Sec. 6.3.2): a Kalman filter on the evader measurements
 (filterpy, Eq. 6.11-6.19, gamma = 10, lambda = 40), the speed estimate of Eq. 6.21, and its
-average over about 1 s (SpeedAverage). Pure math: the caller passes the measurements, the held
-pursuer control and the period; no clock, no I/O (services/pursuit/pursuer wires it to the bus)."""
+average over about 1 s (SpeedAverage); and ControlHold, which of the pursuer's controls the
+plant held over a period when a control acts some ticks after it was decided. Pure math: the
+caller passes the measurements, the held pursuer control and the period; no clock, no I/O
+(services/pursuit/pursuer wires it to the bus)."""
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from ..dynamics.chauffeur import still_evader_flow
+from ..errors import InvalidParameter
 from .game import Game
 
 
@@ -89,10 +94,56 @@ class Estimate:
     x_hat: np.ndarray
 
 
+class ControlHold:
+    """The pursuer's controls in the order the plant's zero-order hold applies them, when a
+    control decided on the measurement of tick k acts over [t_{k+delay}, t_{k+delay+1}].
+
+    Eq. 6.21 takes f_P(x, u) as known; the prediction of Eq. 6.11 (`predict_with`) must use the u
+    the plant *held* over the period, not the one just decided. With delay = 1 (the live plant:
+    it reads the latest u, then publishes z_k and integrates to t_{k+1}) the two differ whenever
+    u switches, by a rotation of 2 vp dT |x| / r per unit of u -- 4.8 m at |x| = 12 for a +-1
+    switch -- and the filter took that as evader velocity: v_hat 2.2-2.5 for ve = 1 (measured on
+    the live runs, whose estimates this reproduces exactly; design notes). The batch of Fig. 6.5
+    applies a decided u at once (delay = 0: `held` is the last decision).
+
+    A decision acts `delay` ticks late, so the law is evaluated where the state will be then
+    (`lead`): the committed controls' exact pursuer-only flow (f_E = 0, the look-ahead's own
+    model, Sec. 5.4.1). Without it the bang-bang laws with a one-tick delay chattered +-1 on every
+    tick far behind the pursuer, which then drove straight away (2 of 10 live-timed games lost)."""
+
+    def __init__(self, delay: int, u0: float = 0.0) -> None:
+        if delay < 0:
+            raise InvalidParameter(f"control delay {delay} ticks: must be >= 0")
+        self._u: deque[float] = deque([float(u0)] * (delay + 1), maxlen=delay + 1)
+
+    @property
+    def held(self) -> float:
+        """The u the plant held over the last period [t_{k-1}, t_k]."""
+        return self._u[0]
+
+    @property
+    def committed(self) -> tuple[float, ...]:
+        """The decided controls still to act, over [t_k, t_{k+delay}], oldest first."""
+        return tuple(self._u)[1:]
+
+    def decide(self, u: float) -> None:
+        """Record the control decided on this tick's measurement (call once per tick)."""
+        self._u.append(float(u))
+
+    def lead(self, x: np.ndarray, game: Game, dT: float) -> np.ndarray:
+        """x carried over the committed controls (exact pursuer-only flow): where a control
+        decided now starts to act."""
+        x1, x2 = float(x[0]), float(x[1])
+        for u in self.committed:
+            x1, x2 = still_evader_flow(x1, x2, u, game.vp, game.r, dT)
+        return np.array([x1, x2])
+
+
 class SpeedEstimator:
     """The filter, Eq. 6.21 and the average in the order the pursuer runs them on each
     measurement: the first measurement initialises the position (zero velocity), every later one
-    predicts over dT under the pursuer's held u, then updates."""
+    predicts over dT under the u the plant held over that period (ControlHold.held), then
+    updates."""
 
     def __init__(self, game: Game, dT: float, q_gamma: float = 10.0, r_lambda: float = 40.0,
                  tau_s: float = 1.0) -> None:

@@ -20,6 +20,12 @@ from ...common.integrate import rk4_hold
 from ..bus import Bus
 from ..runtime import Pacer, summary, write_stats
 
+# Ticks from a control's decision to its action: the loop below reads the latest u and d, then
+# publishes z_k and integrates to t_{k+1} with them, so a u decided on z_k acts over
+# [t_{k+1}, t_{k+2}] (when it arrives within the period). The pursuer's estimator and law need
+# it (common/pursuit/estimator.ControlHold); the batch of Fig. 6.5 plays with 0.
+CONTROL_DELAY_TICKS = 1
+
 
 def run(cfg: dict, stop: threading.Event) -> int:
     p = cfg["params"]

@@ -17,10 +17,11 @@ from ...common.pursuit.feedback import pursuer_optimal_u, switched_u
 from ...common.pursuit.game import Game
 from ...common.grid import Controls, Grid
 from ...common.pursuit.partition import Partition, initial_partition
-from ...common.pursuit.estimator import SpeedEstimator
+from ...common.pursuit.estimator import ControlHold, SpeedEstimator
 from ...common.versions import ACCEPT, JUMP, OLD, VersionGate, unpack
 from ..bus import Bus
 from ..runtime import summary, write_stats
+from .plant import CONTROL_DELAY_TICKS
 from .value_cache import cached_value
 
 log = logging.getLogger("swerve.pursuer")
@@ -35,7 +36,10 @@ def run(cfg: dict, stop: threading.Event) -> int:
     dT = float(p["dT"])
     estimator = SpeedEstimator(game, dT, float(p["kf_gamma"]),
                                float(p["kf_lambda"]), float(p["ve_tau_s"]))
-    state = {"partition": initial_partition(game, grid), "version": 0, "u": 0.0, "truth": None,
+    # the plant acts on a u one tick after it was decided: the filter predicts with the u held,
+    # the law is evaluated where its u will act (ControlHold)
+    hold = ControlHold(CONTROL_DELAY_TICKS)
+    state = {"partition": initial_partition(game, grid), "version": 0, "truth": None,
              "used": 0, "part_t": None}
     # the law keeps its last partition when no new one comes (a cut link, a dead update);
     # measurement ticks played on one older than stale_after are counted (issue 14 item 1)
@@ -73,7 +77,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
 
     def on_meas(m: M.EvaderMeasurement) -> None:
         with lock:
-            est = estimator.step(m.z1, m.z2, state["u"])
+            est = estimator.step(m.z1, m.z2, hold.held)
             ve_hat, var, xh = est.ve_hat, est.ve_var, est.x_hat
             truth = state["truth"]
             part = state["partition"]
@@ -87,13 +91,13 @@ def run(cfg: dict, stop: threading.Event) -> int:
         bus.publish("estimate", lambda h: M.SpeedEstimate(h, m.t, ve_hat, var, float(xh[0]),
                                                           float(xh[1]), m.hdr.seq, m.hdr.t_mono))
         if case == "i" and truth is not None:
-            u = pursuer_optimal_u(truth, vf, game, controls)
+            u = pursuer_optimal_u(hold.lead(truth, game, dT), vf, game, controls)
         elif case == "ii" and truth is not None:
-            u = switched_u(truth, part, game, controls)
+            u = switched_u(hold.lead(truth, game, dT), part, game, controls)
         else:
-            u = switched_u(xh, part, game, controls)
+            u = switched_u(hold.lead(xh, game, dT), part, game, controls)
         with lock:
-            state["u"] = u
+            hold.decide(u)
         bus.publish("u", lambda h: M.PursuerControl(h, m.t, float(u)))
 
     def on_event(m: M.GameEvent) -> None:
