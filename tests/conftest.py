@@ -17,3 +17,13 @@ def controls() -> Controls:
 @pytest.fixture(scope="session")
 def grid51() -> Grid:
     return Grid(51, 10.0)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects
+def pytest_collection_modifyitems(config, items):
+    """`slow` implies `e2e`: the fast tier is `pytest -m "not e2e"` (unit tests, under a minute
+    on this 2-core machine); the long tier (`make test`: everything) holds the multi-process
+    tests and the long numerical checks (grid-201 Isaacs solves: minutes)."""
+    for item in items:
+        if item.get_closest_marker("slow") is not None:
+            item.add_marker(pytest.mark.e2e)

@@ -43,9 +43,9 @@ def test_modes_drive_stream_odometry(robot):
     r.set_mode("safe")
     r.stream()
     assert wait_until(lambda: r.stream_stats.frames > 3)
-    t_end = time.monotonic() + 1.0
+    t_end = time.monotonic() + 0.5  # 0.5 s at 400 mm/s (OI limit 500): about 200 mm
     while time.monotonic() < t_end:
-        r.drive(200, 500)
+        r.drive(400, 500)
         time.sleep(0.1)
     r.stop_motion()
     time.sleep(0.1)
@@ -318,7 +318,8 @@ def test_a_command_never_reopens_the_port_after_a_give_up():
         r.start()
         r.stream()
         assert wait_until(lambda: r.stream_stats.frames > 3)
-        down = threading.Thread(target=sim.reopen_port, kwargs={"down_s": 2.5})
+        # down for 1 s: well past the 0.3 s reconnect window, back before the test goes on
+        down = threading.Thread(target=sim.reopen_port, kwargs={"down_s": 1.0})
         down.start()
         assert wait_until(lambda: r.link_error is not None, 5.0)
         down.join()  # the port is back

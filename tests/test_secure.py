@@ -23,15 +23,16 @@ from swerve.services.graph_loader import SHIPPED, load_graph, on_this_machine
 from swerve.services.security import router_config
 from swerve.services.supervisor import free_port
 
-from helpers import wait_until
+from helpers import run_cli, wait_until
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
 CLI = [sys.executable, "-m", "swerve.services.cli"]
 
 
-def swerve(*args, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=120,
-                          **kw)
+def swerve(*args) -> subprocess.CompletedProcess:
+    """`swerve ARGS` in-process (helpers.run_cli: the credentials, refusals at load -- one
+    process's work, no interpreter start); the secure games below run real processes."""
+    return run_cli(args)
 
 
 @pytest.fixture(scope="module")

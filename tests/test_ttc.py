@@ -58,6 +58,7 @@ def run50(tmp_path_factory, vf, cache):
     return out, r
 
 
+@pytest.mark.e2e  # the CLI in a process of its own, with two worker processes
 def test_the_file_contract(run50):
     out, _ = run50
     assert sorted(p.name for p in out.iterdir()) == ["diff.png", "fig6_5.png", "i_vs_vstar.png",
@@ -88,6 +89,7 @@ def test_the_file_contract(run50):
         100 * np.mean(np.isfinite(d["ttc_iii"]) != np.isfinite(ti)))
 
 
+@pytest.mark.e2e  # the CLI's run (two workers) against one worker and three
 def test_worker_counts_and_chunks_do_not_change_results(run50, vf):
     """Each game depends only on (seed, k): one worker in-process (chunks of 7 games) and three
     workers (chunks of 4) give every capture time of the two-worker CLI run, exactly."""
@@ -104,21 +106,19 @@ def test_worker_counts_and_chunks_do_not_change_results(run50, vf):
     assert three == {k: {c: one[k][c] for c in ("ii", "iii")} for k in range(12)}
 
 
-def test_the_batch_plays_the_services_code_path(run50, vf):
+def test_the_batch_plays_the_services_code_path(vf):
     """The lockstep batch (numba kernels + the services' filterpy estimator) against Player,
     which calls the services' own functions tick by tick (feedback.evader_heading,
     pursuer_optimal_u, switched_u, SpeedEstimator, rk4_hold): the same capture times and the
-    same state and controls at every tick (bit for bit), in every case, on a sample of the CLI
-    run's games."""
-    out, _ = run50
-    d = np.load(out / "ttc.npz")
+    same state and controls at every tick (bit for bit), in every case, on a sample of the
+    games (that the CLI's run plays the batch's games: the two tests above, e2e)."""
     player = T.Player(_params(), vf)
     traces = {(k, c): [] for k in (0, 31) for c in T.CASES}
     got = T.Batch(T.Player(_params(), vf)).play([0, 31], T.CASES, traces=traces)
     for k in (0, 31):
         for c in T.CASES:
             want: list = []
-            assert player.play(k, c, trace=want) == d[f"ttc_{c}"][k] == got[k][c], (k, c)
+            assert player.play(k, c, trace=want) == got[k][c], (k, c)
             assert traces[(k, c)] == want, (k, c)  # every tick's state and controls, exactly
 
 
