@@ -14,6 +14,7 @@ import zenoh
 
 from ..common import messages as M
 from ..common.errors import MessageError, SwerveError
+from .failsafe import LEASE_MS, RouterWatch
 
 log = logging.getLogger("swerve.bus")
 
@@ -83,7 +84,7 @@ def tls_settings(folder: str | Path, identity: str, listen: bool) -> dict:
 
 def make_config(mode: str = "peer", listen: list[str] | None = None,
                 connect: list[str] | None = None, multicast: bool = False,
-                lease_ms: int = 1000, tls: dict | None = None,
+                lease_ms: int = LEASE_MS, tls: dict | None = None,
                 access_control: dict | None = None,
                 user_file: str | Path | None = None) -> zenoh.Config:
     """Every Zenoh session's config: the user's file (if any) underneath, then the keys
@@ -158,6 +159,9 @@ class Bus:
         self._subs = []
         self._lock = threading.Lock()
         self._token = None
+        # a client sees its router (its launcher) freeze or die (services/failsafe)
+        self.router = (RouterWatch(self.session, name) if config.get("mode") == "client"
+                       else None)
         if announce:
             self.announce()
 
@@ -311,6 +315,8 @@ class Bus:
 
     def close(self) -> None:
         self._closed = True
+        if self.router is not None:
+            self.router.close()
         try:
             if self._token is not None:
                 self._token.undeclare()

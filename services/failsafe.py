@@ -9,6 +9,11 @@ predecessor stopped, the output folder of a run is fresh.
 - incarnation(): which start of this node this process is (1 = first), from the supervisor.
 - accumulate(prior, now): a restarted service's stats = its predecessors' counts + its own.
 - fresh_out(path) / new_run_dir(base, stem): --out must be new or empty and writable.
+- RouterWatch(session): a client session's view of its router (the launcher's, in-process):
+  gone when the link's lease expires without a keep-alive (a frozen or dead launcher), back
+  when Zenoh has reconnected; the outages go into the node's stats (`router_outages`).
+- stalled(gap_s): a launcher whose own loop stood still longer than the lease (SIGSTOP,
+  Ctrl-Z, starved): every node's link to its router expired meanwhile.
 """
 
 from __future__ import annotations
@@ -26,6 +31,10 @@ ENV_PARENT = "SWERVE_PARENT_PID"
 ENV_INCARNATION = "SWERVE_INCARNATION"
 PR_SET_PDEATHSIG = 1
 ORPHAN_GRACE_S = 1.5  # a clean stop (stats written) first, then the hard exit
+# every Zenoh session's link lease (services/bus.make_config): a link without a keep-alive
+# for this long is closed -- how a node notices that its router froze or died
+LEASE_MS = 1000
+ROUTER_POLL_S = 0.1  # how often a node looks at its link to the router
 
 
 class OutDirError(SwerveError, ValueError):
@@ -188,3 +197,102 @@ def new_run_dir(base: Path, stem: str) -> Path:
         except FileExistsError:
             continue
     raise OutDirError(f"no free run folder under {base} for {stem}")
+
+
+class RouterWatch:
+    """Whether a client session still has its router, looked at every ROUTER_POLL_S (Zenoh's
+    `session.info.routers_zid()`: empty once the link's lease expired, LEASE_MS after the
+    router's last keep-alive; a frozen launcher sends none). `on_change(lost: bool)`
+    callbacks run on the watch's thread; `outages` are [t_lost, t_back or None] wall times."""
+
+    def __init__(self, session, name: str, period_s: float = ROUTER_POLL_S) -> None:
+        self.session, self.name, self.period_s = session, name, period_s
+        self.outages: list[list] = []
+        self.lost_since: float | None = None  # monotonic, while the router is gone
+        self._callbacks: list = []
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="router-watch", daemon=True)
+        with _WATCHES_LOCK:
+            _WATCHES.append(self)
+        self._thread.start()
+
+    def on_change(self, cb) -> None:
+        """cb(lost: bool) on every change (called at once with True if it is gone now)."""
+        with self._lock:
+            self._callbacks.append(cb)
+            gone = self.lost_since is not None
+        if gone:
+            cb(True)
+
+    @property
+    def lost(self) -> bool:
+        return self.lost_since is not None
+
+    def _has_router(self) -> bool:
+        try:
+            return any(True for _ in self.session.info.routers_zid())
+        except Exception:  # a closed session: nothing to watch
+            self._done.set()
+            return True
+
+    def _run(self) -> None:
+        import logging
+        log = logging.getLogger("swerve.failsafe")
+        while not self._done.wait(self.period_s):
+            has = self._has_router()
+            if self._done.is_set():
+                return
+            with self._lock:
+                change = (has and self.lost_since is not None) or \
+                    (not has and self.lost_since is None)
+                if not change:
+                    continue
+                if not has:
+                    self.lost_since = time.monotonic()
+                    self.outages.append([time.time(), None])
+                else:
+                    gone_s = time.monotonic() - self.lost_since
+                    self.lost_since = None
+                    self.outages[-1][1] = time.time()
+                callbacks = list(self._callbacks)
+            if not has:
+                log.warning("%s: lost its router (the launcher's bus: frozen or gone; no "
+                            "keep-alive for %d ms)", self.name, LEASE_MS)
+            else:
+                log.warning("%s: its router is back after %.1f s", self.name, gone_s)
+            for cb in callbacks:
+                try:
+                    cb(not has)
+                except Exception:
+                    log.exception("%s: router-change handler failed", self.name)
+
+    def close(self) -> None:
+        self._done.set()
+        with _WATCHES_LOCK:
+            if self in _WATCHES:
+                _WATCHES.remove(self)
+            _CLOSED.extend(self.outages)
+
+
+_WATCHES: list[RouterWatch] = []
+_CLOSED: list[list] = []  # outages of watches closed already (a stats write after bus.close)
+_WATCHES_LOCK = threading.Lock()
+
+
+def router_outages() -> list[dict] | None:
+    """Every router outage this process's sessions saw ({lost_wall, back_wall, duration_s},
+    back None while it lasts), None when no session of this process watches a router."""
+    with _WATCHES_LOCK:
+        if not _WATCHES and not _CLOSED:
+            return None
+        rows = sorted({(a, b) for w in _WATCHES for a, b in w.outages} |
+                      {(a, b) for a, b in _CLOSED})
+    return [{"lost_wall": a, "back_wall": b, "duration_s": None if b is None else b - a}
+            for a, b in rows]
+
+
+def stalled(gap_s: float) -> bool:
+    """A loop that stood still this long outlived the lease of every link of its process's
+    router: the nodes lost their bus meanwhile (services/hooks.Launch.poll)."""
+    return gap_s > LEASE_MS / 1000.0

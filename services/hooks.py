@@ -70,6 +70,10 @@ class Launch:
     # as `stats` events bring them (name -> stats)
     remote: dict = field(default_factory=dict)
     peers: object = None  # services/peers.Peers on a launch of one machine of several
+    # the launcher's own loop stood still past the bus lease mid-game (SIGSTOP, Ctrl-Z,
+    # starved): {"at_s", "duration_s"}; the game ends with the reason (services/failsafe)
+    stall: dict | None = None
+    last_poll: float | None = None
 
     @property
     def local(self) -> list[Node]:
@@ -121,7 +125,28 @@ class Launch:
             self.sup.add(p)
 
     def poll(self, game_over: bool = False) -> None:
-        """Restart what died; keep pids.json current (fault-injection tests read it)."""
+        """Restart what died; keep pids.json current (fault-injection tests read it). First:
+        whether this launcher itself stood still since the last poll longer than the bus
+        lease while the game was on -- then every node lost its router meanwhile, the game's
+        state is stale and nothing is restarted on it: `stall` and `reason` are set, and the
+        referee ends the game (it is not resumed: the robots stand, stopped by their drivers,
+        and do not start again by themselves)."""
+        from .failsafe import stalled
+        now = time.monotonic()
+        gap = 0.0 if self.last_poll is None else now - self.last_poll
+        self.last_poll = now
+        # (a game that started during the gap -- a start event heard between two polls of a
+        # launch that does not referee -- was not on while it stood still)
+        if (stalled(gap) and self.t_start is not None and self.t_start < now - gap and
+                not game_over and self.stall is None and not self.ended.is_set()):
+            at = now - gap - self.t_start
+            self.stall = {"at_s": round(at, 2), "duration_s": round(gap, 2)}
+            self.reason = (f"the launcher stood still for {gap:.1f} s (stopped or starved) "
+                           f"from {at:.1f} s after the start: its router, every node's bus, "
+                           f"was down meanwhile, so the game was ended, not resumed on stale "
+                           f"state")
+            print(f"swerve: error: {self.reason}", file=sys.stderr, flush=True)
+            return
         if self.sup.poll(game_over) and self.write_pids:
             self.save_pids()
 
@@ -130,7 +155,7 @@ class Launch:
 
     def start_event(self, detail: dict) -> None:
         if self.t_start is None:
-            self.t_start = time.monotonic()
+            self.t_start = self.last_poll = time.monotonic()
         self.bus.publish("event", lambda h: M.GameEvent(h, "start", detail))
 
     def end_event(self, detail: dict) -> None:

@@ -12,7 +12,9 @@ Stop guarantees: the first thing the process does with the robot, before it join
 stop it and put it in Safe mode (`Robot.start`): a driver restarted after a crash or a freeze
 takes over a robot its predecessor left driving. The driver's watchdog stops the wheels when
 drive commands stop; its guard process (hw/oi_guard, params.guard_s, default 1 s, 0 = none)
-stops them when this process dies or freezes. When the line is lost for good (the reconnect window exhausted) the
+stops them when this process dies or freezes. A driver that loses its router (its launcher
+froze or died: services/failsafe.RouterWatch) stops the wheels and, like after the e-stop,
+refuses every later drive command (`rejected.after_router_loss`). When the line is lost for good (the reconnect window exhausted) the
 service exits with EXIT_LINK_LOST, so its supervisor restarts it; a restart stops the robot as
 soon as the port is back. On a clean exit the robot is left stopped and in Passive.
 """
@@ -45,9 +47,10 @@ def run(cfg: dict, stop: threading.Event) -> int:
     robot.set_mode(str(p["mode"]))
     robot.stream()
     bus = Bus("irobot", f"{cfg['game']}/robot/{name}", cfg["bus"])
-    rejected = {"drive": 0, "after_estop": 0}
+    rejected = {"drive": 0, "after_estop": 0, "after_router_loss": 0}
     faults: list[str] = []
     estop = {"at_wall": None, "reason": None}
+    router_halt = {"at_wall": None}  # lost its router (a frozen or dead launcher)
     gate = threading.Lock()  # a drive command and the e-stop never interleave
     code = 0
 
@@ -55,6 +58,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
         with gate:
             if estop["at_wall"] is not None:
                 rejected["after_estop"] += 1
+                return
+            if router_halt["at_wall"] is not None:
+                rejected["after_router_loss"] += 1
                 return
             try:
                 robot.drive_twist(m.speed * 1000.0, m.turn_rate)
@@ -77,8 +83,26 @@ def run(cfg: dict, stop: threading.Event) -> int:
         if first:
             log.warning("e-stop (%s): robot stopped, drive commands refused from now on",
                         m.detail.get("reason"))
+    def on_router(lost: bool) -> None:
+        # the game went on without this robot's bus (the launcher froze): the watchdog has
+        # stopped the wheels; when the bus comes back the drive commands are of a game on stale
+        # state, so a robot stopped by a fault does not start again by itself (issue 17)
+        if not lost:
+            return
+        with gate:
+            first = router_halt["at_wall"] is None
+            if first:
+                router_halt["at_wall"] = time.time()
+            try:
+                robot.stop_motion()
+            except LinkError as exc:
+                log.error("lost the router: could not stop the robot: %s", exc)
+        if first:
+            log.warning("lost the router: robot stopped, drive commands refused from now on")
     bus.subscribe("drive", on_drive)
     bus.subscribe("estop", on_estop)
+    if bus.router is not None:
+        bus.router.on_change(on_router)
 
     def fault(kind: str, detail: dict) -> None:
         faults.append(kind)
@@ -109,7 +133,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         stats = {
             "model": robot.model.value, "baud": robot.link.baud,  # the profile it drove with
             "faults": faults, "rejected": rejected, "watchdog_stops": robot.watchdog_stops,
-            "estop": estop,
+            "estop": estop, "router_halt": router_halt,
             "stream": vars(robot.stream_stats) if robot.stream_stats else None,
             "odometry": robot.odometry_stats, "reconnects": robot.link.reconnects,
             "link_error": robot.link_error, "messages": bus.stats_dict(),

@@ -149,7 +149,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
                                 f"{gone:.0f} s")
                     break
                 time.sleep(0.1)
-        L.sup.wait_exit(hooks.finish_nodes(L))
+        if L.stall is None:  # after a stall the nodes may not hear the end: stopped now
+            L.sup.wait_exit(hooks.finish_nodes(L))
     finally:
         hooks.stop(L)
         side.stop()  # after the nodes: the recording has their last messages

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from helpers import wait_until
+from swerve.services.failsafe import LEASE_MS
 
 SW = [sys.executable, "-m", "swerve.services.cli"]
 
@@ -180,3 +181,103 @@ def test_estop_stops_both_robots_within_half_a_second_and_ends_the_game(tmp_path
     rep = json.loads((run / "report.json").read_text())
     assert rep["outcome"] == "estop" and rep["interrupted"] is True
     assert rep["reason"] == "estop: test"
+
+
+def _freeze(p: subprocess.Popen, seconds: float) -> tuple[float, float]:
+    """SIGSTOP the launcher for `seconds` (its in-process router with it); wall times."""
+    p.send_signal(signal.SIGSTOP)
+    t_stop = time.time()
+    time.sleep(seconds)
+    p.send_signal(signal.SIGCONT)
+    return t_stop, time.time()
+
+
+def _router_losses(run: Path, names, t_stop: float) -> dict:
+    """name -> seconds from the freeze to when that node saw its router gone."""
+    out = {}
+    for n in names:
+        st = json.loads((run / f"{n}.json").read_text())
+        lost = [o["lost_wall"] for o in st.get("router_outages") or []
+                if o["lost_wall"] >= t_stop]
+        out[n] = lost[0] - t_stop if lost else None
+    return out
+
+
+@pytest.mark.e2e
+def test_a_frozen_launcher_is_seen_by_its_nodes_and_ends_the_game_with_the_reason(tmp_path):
+    """SIGSTOP the pursuit launcher 2.5 s: every node sees its router gone within the lease,
+    the plant halts the game there, and on the resume the referee ends it (exit 3, the reason
+    in report.json) instead of playing on stale state; nothing is restarted."""
+    run = tmp_path / "run"
+    p = subprocess.Popen([*SW, "run", "--headless", "--out", str(run), "--x0", "6", "6",
+                          "--time-limit", "60"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    pids: dict = {}
+    try:
+        assert wait_until(lambda: _rows(run / "truth.csv") > 20 and (run / "pids.json").exists(),
+                          300, 0.1)
+        pids = json.loads((run / "pids.json").read_text())
+        t_stop, _ = _freeze(p, 2.5)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.send_signal(signal.SIGCONT)
+            p.kill()
+        _kill_all(pids.values())
+    assert p.returncode == 3, err[-1500:]
+    rep = json.loads((run / "report.json").read_text())
+    assert "the launcher stood still for" in rep["reason"], rep["reason"]
+    assert rep["captured"] is False and rep["exit_code"] == 3
+    assert not any(rep["restarts"].values()), rep["restarts"]
+    seen = _router_losses(run, ("plant", "pursuer", "control-update", "evader"), t_stop)
+    assert all(s is not None and s < 2.0 for s in seen.values()), seen
+    plant = json.loads((run / "plant.json").read_text())
+    ts = [float(r.split(",")[0]) for r in (run / "truth.csv").read_text().splitlines()[1:]]
+    # halted within the lease (+ its poll) of the freeze: a short open-loop stretch (truth the
+    # frozen launcher did not take in), then no game time after it -- the game was not resumed
+    assert plant["halted_at_s"] is not None, plant
+    assert max(ts) <= plant["halted_at_s"], (max(ts), plant["halted_at_s"])
+    assert plant["halted_at_s"] - max(ts) < (LEASE_MS / 1000 + 0.5) * 1.5, (max(ts), plant)
+
+
+@pytest.mark.e2e
+def test_a_frozen_launchers_robots_stop_and_do_not_start_again(tmp_path):
+    """The left turn at speedup 8, its launcher SIGSTOPped 2.5 s: in each simulator's own
+    record the wheels are at 0 within a second of the freeze (the drivers' watchdogs, then
+    the router loss) and never turn again -- the drivers refuse the drive commands of the
+    game that would go on after the resume; the game ends with the reason, exit 3."""
+    run = tmp_path / "run"
+    p = subprocess.Popen([*SW, "run", "--headless", "--scenario", "left-turn", "--speedup", "8",
+                          "--seed", "1", "--out", str(run)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    pids: dict = {}
+    from swerve.sim.oi.pty import read_record
+    try:
+        def moving() -> bool:  # both robots under way for a while
+            try:
+                rows = [read_record(str(run / f"robot-sim-{r}.csv")) for r in ("evader",
+                                                                                "pursuer")]
+            except OSError:
+                return False
+            return all(sum(1 for x in rs if x[2] or x[3]) > 60 for rs in rows)
+        assert wait_until(moving, 300, 0.1)
+        pids = json.loads((run / "pids.json").read_text())
+        t_stop, _ = _freeze(p, 2.5)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.send_signal(signal.SIGCONT)
+            p.kill()
+        _kill_all(pids.values())
+    assert p.returncode == 3, err[-1500:]
+    rep = json.loads((run / "report.json").read_text())
+    assert rep["outcome"] == "failed" and "the launcher stood still for" in rep["reason"], rep
+    for robot in ("evader", "pursuer"):
+        rows = [x for x in read_record(str(run / f"robot-sim-{robot}.csv")) if x[0] >= t_stop]
+        stop = next(x[0] for x in rows if not (x[2] or x[3]))
+        assert stop - t_stop < 1.0, (robot, stop - t_stop)
+        again = [x[0] - t_stop for x in rows if x[0] > stop and (x[2] or x[3])]
+        assert not again, (robot, again[:3])  # stopped for good, also after the resume
+        drv = json.loads((run / f"irobot-{robot}.json").read_text())
+        assert drv["router_halt"]["at_wall"] is not None, drv
+        assert 0 < drv["router_halt"]["at_wall"] - t_stop < 2.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -215,3 +216,99 @@ def test_the_supervisor_kills_a_frozen_child_and_stops_its_robot_first(tmp_path)
         assert len(losses) == 2  # once per death
     finally:
         sup.stop_all(grace=2.0)
+
+
+# ----------------------------------------------------------------------- a frozen launcher
+
+
+def _launch(tmp_path):
+    from swerve.services.graph_loader import load_graph
+    from swerve.services.hooks import Launch
+    g = load_graph(Path(__file__).resolve().parents[1] / "deploy" / "one-machine.toml")
+    return Launch(g, g.start_on, tmp_path, {}, True)
+
+
+def test_a_launcher_that_stood_still_past_the_lease_mid_game_ends_it(tmp_path):
+    """Launch.poll measures its own gap: longer than the bus lease while the game is on ->
+    `stall` and `reason` (the referees end the game on it), and nothing is restarted."""
+    L = _launch(tmp_path)
+    L.poll()
+    L.last_poll -= 2 * F.LEASE_MS / 1000  # before the game: waiting is no stall
+    L.poll()
+    assert L.stall is None and L.reason is None
+    L.t_start = time.monotonic() - 5.0  # the game is on
+    L.poll()
+    L.last_poll -= 0.9 * F.LEASE_MS / 1000  # a slow tick, within the lease
+    L.poll()
+    assert L.stall is None
+    L.last_poll -= 3.0  # SIGSTOP / Ctrl-Z for 3 s
+    L.poll()
+    assert L.stall is not None and abs(L.stall["duration_s"] - 3.0) < 0.1, L.stall
+    assert "stood still for 3.0 s" in L.reason
+
+
+def test_a_game_that_started_during_the_gap_is_no_stall(tmp_path):
+    """(A launch that is not the referee learns of the start from an event, between polls.)"""
+    L = _launch(tmp_path)
+    L.poll()
+    L.last_poll -= 2.0
+    L.t_start = time.monotonic() - 0.5
+    L.poll()
+    assert L.stall is None
+
+
+ROUTER = textwrap.dedent("""
+    import sys, time, zenoh
+    from swerve.services.bus import session_config
+    r = zenoh.open(session_config(mode="router", listen=[sys.argv[1]]))
+    print("up", flush=True)
+    time.sleep(120)
+""")
+
+CLIENT = textwrap.dedent("""
+    import json, sys, time
+    from swerve.services.bus import Bus
+    b = Bus("node", "g", {"mode": "client", "connect": [sys.argv[1]]})
+    changes = []
+    b.router.on_change(lambda lost: changes.append([lost, time.time()]))
+    print("up", flush=True)
+    sys.stdin.readline()
+    print(json.dumps({"changes": changes, "outages": b.router.outages}), flush=True)
+    b.close()
+""")
+
+
+@pytest.mark.e2e
+def test_a_node_sees_its_router_frozen_within_the_lease_and_back(tmp_path):
+    """A real router process SIGSTOPped for 2.5 s: the client's watch reports it gone within
+    the lease (+ its poll) and back once it runs again (Zenoh reconnects)."""
+    from swerve.services.supervisor import free_port
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    r = subprocess.Popen([sys.executable, "-c", ROUTER, ep], stdout=subprocess.PIPE, text=True)
+    c = None
+    try:
+        assert r.stdout.readline().strip() == "up"
+        c = subprocess.Popen([sys.executable, "-c", CLIENT, ep], stdout=subprocess.PIPE,
+                             stdin=subprocess.PIPE, text=True)
+        assert c.stdout.readline().strip() == "up"
+        time.sleep(0.3)
+        r.send_signal(signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(2.5)
+        r.send_signal(signal.SIGCONT)
+        t_cont = time.time()
+        time.sleep(2.0)  # Zenoh's reconnect
+        out, _ = c.communicate("\n", timeout=20)
+    finally:
+        for p in (r, c):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGCONT)
+                p.kill()
+                p.wait()
+    seen = json.loads(out.strip().splitlines()[-1])
+    assert [lost for lost, _ in seen["changes"]] == [True, False], seen
+    lost_at, back_at = seen["changes"][0][1], seen["changes"][1][1]
+    assert 0.0 < lost_at - t_stop < F.LEASE_MS / 1000 + 0.5, lost_at - t_stop
+    assert t_cont <= back_at < t_cont + 2.0, back_at - t_cont
+    assert seen["outages"] == [[lost_at, back_at]] or \
+        abs(seen["outages"][0][0] - lost_at) < 0.05

@@ -205,6 +205,9 @@ class LeftTurnHooks(Hooks):
         next_clock = wall0 + 1.0
         while not L.stop.is_set():
             L.poll()
+            if L.stall is not None:  # the launcher stood still: not judged on stale poses
+                outcome = "failed"  # (L.reason says why)
+                break
             if time.monotonic() >= next_clock:  # for services that (re)start mid-game
                 next_clock += 1.0
                 L.start_event({"t_game": p["speedup"] * (time.monotonic() - wall0)})

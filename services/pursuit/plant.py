@@ -5,7 +5,9 @@ measurements, detects capture and ends the game. Counts stale inputs, misses and
 A plant restarted mid-game resumes it: the referee repeats `start` every second with the
 last truth it saw (`resume`: t, x), and a plant that joins late starts from there instead of
 x0 at t = 0 (issue 17 item 2). Its stats are written every second of game time, so a killed
-plant's successor adds to them (services/runtime.write_stats)."""
+plant's successor adds to them (services/runtime.write_stats). A plant that loses its router
+(the launcher froze: services/failsafe.RouterWatch) halts the game where it is (`halted_at_s`)
+and waits for the end."""
 
 from __future__ import annotations
 
@@ -54,14 +56,15 @@ def run(cfg: dict, stop: threading.Event) -> int:
             stop.set()
     bus.subscribe("event", on_event)
     stale = {"u": 0, "d": 0}
-    captured, t = False, 0.0
+    captured, t, halted = False, 0.0, None
     pacer = Pacer(dT)
 
     def stats() -> dict:
         return {"captured": captured, "capture_time_s": t if captured else None,
                 "tick_jitter_ms": summary(pacer.jitter_ms), "deadline_misses": pacer.misses,
                 "stale_inputs": dict(stale), "messages": bus.stats_dict(),
-                "latency_ms": bus.latency_summary(), "resumed_at_s": resume.get("t")}
+                "latency_ms": bus.latency_summary(), "resumed_at_s": resume.get("t"),
+                "halted_at_s": halted}
     try:
         while not started.wait(0.05):
             if stop.is_set():
@@ -74,6 +77,11 @@ def run(cfg: dict, stop: threading.Event) -> int:
         pacer = Pacer(dT)
         steps = int(round(time_limit / dT))
         for k in range(k0, steps):
+            if bus.router is not None and bus.router.lost:
+                # the launcher froze (its router, every node's bus, is gone): the vehicles
+                # stop here -- the game is not played on open loop, nor resumed on stale state
+                halted = t
+                break
             with lock:
                 um, dm = latest["u"], latest["d"]
                 arrived = {"u": latest.get("u_at"), "d": latest.get("d_at")}
@@ -100,6 +108,11 @@ def run(cfg: dict, stop: threading.Event) -> int:
             if not pacer.wait(stop):
                 break
             x, t = x_next, (k + 1) * dT
+        if halted is not None:  # the referee ends the game when its launcher runs again
+            while not stop.wait(0.1):
+                pass
+            write_stats(cfg["out"], "plant", stats())
+            return 0
         detail = {"captured": captured, "t": t, "x": [float(x[0]), float(x[1])]}
         if captured:
             bus.publish("event", lambda h: M.GameEvent(h, "capture", detail))

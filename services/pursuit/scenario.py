@@ -34,7 +34,8 @@ class PursuitHooks(Hooks):
         """The plant judges capture and ends the game; the launcher repeats `start` every
         second with the last truth (a restarted plant resumes from it, issue 17 item 2) and
         bounds the game in wall time: time_limit + 15 s of game time not advancing. A node
-        that failed for good, or a plant silent that long, ends the game with a reason."""
+        that failed for good, a plant silent that long, or a launcher that stood still past
+        the bus lease (services/hooks.Launch.poll) ends the game with a reason."""
         if not L.headless:
             print(f"peers ready: {', '.join(L.bus.alive(0.5))}", flush=True)
         L.start_event({"params": L.params})
@@ -51,6 +52,8 @@ class PursuitHooks(Hooks):
                 t_end = now + (limit - last_t) + 15.0  # the game moves: bound what is left
             if L.sup.failed:
                 L.reason = L.sup.reason()
+                break
+            if L.stall is not None:  # the launcher stood still: ended, with L.reason
                 break
             if now > t_end:
                 L.reason = (f"the plant published no truth for 15 s (game time "

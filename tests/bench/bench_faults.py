@@ -15,8 +15,10 @@ from the moment of the fault:
   outcome    the report's captured/outcome, the exit code, the reason if any
   lost       sequence gaps the monitor saw in the plant's truth (pursuit) or the simulators'
              true poses (left turn); `dropped`: the report's sum of every receiver's gaps
-For the launcher row: how long its services outlived it, and whether the run folder still holds
-a usable trajectory/report. Rows are appended to tests/bench/out/faults.json as they finish.
+For the launcher's kill row: how long its services outlived it, and whether the run folder still
+holds a usable trajectory/report; its stop row (`--freeze S`, default 3): when each node saw its
+router gone, what the robots did (the simulators' own records), how soon after the resume the
+run ended and how. Rows are appended to tests/bench/out/faults.json as they finish.
 """
 
 from __future__ import annotations
@@ -200,8 +202,46 @@ def _procs_of(run_dir: Path) -> list[int]:
     return found
 
 
+def _frozen_launcher(run_dir: Path, scenario: str, t0_wall: float, freeze_s: float) -> dict:
+    """From the run's files after a frozen launcher: `detected_s` the slowest node's router
+    loss after the freeze (each node's `router_outages`), `nodes_detected` how many saw it;
+    left turn: `robot_stopped_s` the later robot's wheels at 0 after the freeze, `robot_drove_m`
+    the wheel travel of both from the freeze to the end of the record (the simulators' own
+    records, robot-sim-<r>.csv), `restarted_driving` whether a robot's wheels turned again after
+    they had stopped."""
+    nodes = [f.stem for f in sorted(run_dir.glob("*.config.json"))]
+    nodes = [n.removesuffix(".config") for n in nodes]
+    seen = []
+    for n in nodes:
+        try:
+            st = json.loads((run_dir / f"{n}.json").read_text())
+        except (OSError, ValueError):
+            continue
+        lost = [o["lost_wall"] for o in st.get("router_outages") or []
+                if o["lost_wall"] >= t0_wall - 0.5]
+        if lost:
+            seen.append(lost[0] - t0_wall)
+    out = {"detected_s": round(max(seen), 2) if seen else None,
+           "nodes_detected": f"{len(seen)}/{len(nodes)}", "freeze_s": freeze_s}
+    if scenario != "pursuit":
+        from swerve.sim.oi.pty import read_record
+        stops, dist, again = [], 0.0, False
+        for r in ("evader", "pursuer"):
+            rows = [x for x in read_record(str(run_dir / f"robot-sim-{r}.csv"))
+                    if x[0] >= t0_wall]
+            stop = next((x[0] for x in rows if not (x[2] or x[3])), None)
+            stops.append(None if stop is None else stop - t0_wall)
+            dist += sum(math.hypot(b[4] - a[4], b[5] - a[5]) for a, b in zip(rows, rows[1:]))
+            again = again or (stop is not None and any(x[2] or x[3] for x in rows
+                                                       if x[0] > stop))
+        out["robot_stopped_s"] = (None if None in stops else round(max(stops), 2))
+        out["robot_drove_m"] = round(dist / 1000.0, 3)
+        out["restarted_driving"] = again
+    return out
+
+
 def one_run(scenario: str, target: str, fault: str, at: float, speedup: float,
-            seed: int) -> dict:
+            seed: int, freeze_s: float = FREEZE_S) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix=f"faults-{target}-{fault}-"))
     run_dir = tmp / "run"
     cmd = [sys.executable, "-m", "swerve.services.cli", "run", "--headless", "--out",
@@ -227,13 +267,25 @@ def one_run(scenario: str, target: str, fault: str, at: float, speedup: float,
             row["outcome"] = f"ended before the fault: {mon.events[-1][1:]}"
             return row
         pids = _pids(run_dir)
-        if target == "launcher":
+        if target == "launcher" and fault == "stop":
+            # frozen launcher: its router (in-process) stops with it -- when each node saw
+            # its router gone (services/failsafe.RouterWatch, in its stats), what the robots
+            # did (each simulator's own record), how the game ended after the resume
+            t0_wall = time.time()
+            launcher.send_signal(signal.SIGSTOP)
+            time.sleep(freeze_s)
+            launcher.send_signal(signal.SIGCONT)
+            t_cont = time.monotonic()
+            try:
+                launcher.wait(60)
+                row["ended_after_resume_s"] = round(time.monotonic() - t_cont, 2)
+            except subprocess.TimeoutExpired:
+                pass
+            row.update(_frozen_launcher(run_dir, scenario, t0_wall, freeze_s))
+        elif target == "launcher":
             victims = [pids[n] for n in pids]
             t0 = time.monotonic()
-            launcher.send_signal(signal.SIGKILL if fault == "kill" else signal.SIGSTOP)
-            if fault == "stop":
-                time.sleep(FREEZE_S)
-                launcher.send_signal(signal.SIGCONT)
+            launcher.send_signal(signal.SIGKILL)
             _wait(lambda: not any(_alive(p) for p in victims), 10)
             left = [p for p in victims if _alive(p)]
             row["services_outlived_s"] = (None if left else round(time.monotonic() - t0, 2))
@@ -318,6 +370,8 @@ def main() -> int:
     ap.add_argument("--at", type=float, default=3.0, help="seconds after the start")
     ap.add_argument("--speedup", type=float, default=8.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--freeze", type=float, default=FREEZE_S,
+                    help="seconds the launcher is stopped (SIGSTOP) in its stop row")
     ap.add_argument("--out", type=Path, default=OUT / "faults.json")
     a = ap.parse_args()
     rows = []
@@ -328,12 +382,15 @@ def main() -> int:
             if a.only and target not in a.only:
                 continue
             for fault in a.fault:
-                row = one_run(scenario, target, fault, a.at, a.speedup, a.seed)
+                row = one_run(scenario, target, fault, a.at, a.speedup, a.seed,
+                              a.freeze if target == "launcher" else FREEZE_S)
+                row["load"] = open("/proc/loadavg").read().split()[0]
                 rows.append(row)
                 a.out.write_text(json.dumps(rows, indent=1))  # as we go
                 print(json.dumps(row), flush=True)
     cols = ("scenario", "target", "fault", "detected_s", "restarted_s", "robot_stopped_s",
-            "robot_drove_m", "services_outlived_s", "outcome", "exit", "lost", "dropped")
+            "robot_drove_m", "restarted_driving", "services_outlived_s", "ended_after_resume_s",
+            "outcome", "exit", "lost", "dropped", "load")
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
     for r in rows:
