@@ -121,6 +121,10 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
             elif ev.kind == "stats" and isinstance(ev.detail.get("name"), str):
                 L.remote[ev.detail["name"]] = ev.detail.get("stats", {})
             elif ev.kind == "end":
+                by = str(ev.detail.get("by", ""))
+                if by.startswith("launch-") and by != f"launch-{machine}" and \
+                        ev.detail.get("reason") and not L.reason:
+                    L.reason = f"{by[len('launch-'):]}: {ev.detail['reason']}"  # a peer's stall
                 if L.peers is not None:
                     L.peers.over = True  # launchers leaving now are no outage
                 L.ended.set()
@@ -143,6 +147,9 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         else:
             while not (L.stop.is_set() or L.ended.is_set() or L.sup.failed):
                 L.poll()
+                if L.stall is not None:  # this machine stood still: its robots stand for
+                    end_after_stall(L)  # good, its nodes' state is stale -- the game ends
+                    break
                 gone = L.peers.lost_for(g.start_on) if L.peers is not None else 0.0
                 if gone > ready_timeout:
                     L.reason = (f"lost {g.start_on}, the machine that runs the game, for "
@@ -258,6 +265,19 @@ def wait_for_game(L: Launch, hooks: Hooks, referee: bool, ready_timeout: float) 
             print(f"{L.machine}: waiting for {whom(missing, machine_of)} "
                   f"({now - t0:.0f} s of {ready_timeout:g})", flush=True)
         time.sleep(0.2)
+
+
+STALL_END_REPEAT_S = (0.0, 0.5, 1.0, 2.0, 3.0)  # Zenoh reconnects ~1 s after a resume
+
+
+def end_after_stall(L: Launch) -> None:
+    """A launch that does not referee stood still mid-game (services/hooks.Launch.poll): it
+    asks the referee to end the game with its reason -- repeated while its links to the
+    other machines come back (what is sent before they do is lost)."""
+    t0 = time.monotonic()
+    for at in STALL_END_REPEAT_S:
+        time.sleep(max(0.0, t0 + at - time.monotonic()))
+        L.end_event({"by": f"launch-{L.machine}", "reason": L.reason})
 
 
 def whom(missing: list[str], machine_of: dict) -> str:
