@@ -241,16 +241,25 @@ def _interrupt(signum, frame) -> None:
 
 
 def run(args) -> int:
+    """Ctrl-C and SIGTERM stop cleanly and keep the games done (a shell's `cmd &` starts with
+    SIGINT ignored: set it explicitly); the handlers that were there before come back after
+    the run (called as a library -- the test suite's process -- it must not leave its SIGTERM
+    handler to the processes forked later, which then ignore pool.terminate())."""
+    old = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+           signal.SIGTERM: signal.signal(signal.SIGTERM, _interrupt)}
+    try:
+        return _run(args)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _run(args) -> int:
     import numpy as np
 
     from ..common.grid import Controls, Grid
     from ..sim import pursuit_ttc as T
     from .pursuit.value_cache import cached_value
-
-    # Ctrl-C and SIGTERM stop cleanly and keep the games done (a shell's `cmd &` starts with
-    # SIGINT ignored: set it explicitly)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _interrupt)
 
     t_start = time.perf_counter()
     quantum = T.VHAT_QUANTUM if args.vhat_quantum is None else args.vhat_quantum

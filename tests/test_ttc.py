@@ -261,3 +261,17 @@ def test_ctrl_c_keeps_the_games_done(tmp_path, vf, cache):
     assert json.loads(str(d["params"]))["complete"] is False
     assert all(d[f"ttc_{c}"].shape == (s["games"],) for c in T.CASES)
     assert "interrupted" in err
+
+
+def test_a_run_in_process_gives_back_the_signal_handlers(tmp_path, vf, cache):
+    """Called as a library (the test suite's process), the run installs its SIGINT/SIGTERM
+    handlers for its own time only: left behind, the SIGTERM one was inherited by workers
+    forked later, which then ignored pool.terminate() (a full-suite hang, session 4)."""
+    import signal
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    r = run_cli(["experiment", "time-to-capture", "--games", "2", "--grid", str(GRID),
+                 "--evader-grid", str(EVADER_GRID), "--t-max", str(T_MAX), "--update-latency",
+                 "0", "--workers", "1", "--cache", str(cache), "--out", str(tmp_path / "o")])
+    assert r.returncode == 0, r.stderr
+    assert {s: signal.getsignal(s) for s in before} == before
