@@ -183,13 +183,27 @@ def test_estop_stops_both_robots_within_half_a_second_and_ends_the_game(tmp_path
     assert rep["reason"] == "estop: test"
 
 
-def _freeze(p: subprocess.Popen, seconds: float) -> tuple[float, float]:
-    """SIGSTOP the launcher for `seconds` (its in-process router with it); wall times."""
-    p.send_signal(signal.SIGSTOP)
-    t_stop = time.time()
-    time.sleep(seconds)
-    p.send_signal(signal.SIGCONT)
-    return t_stop, time.time()
+def _frozen_run(args: list, ready, run: Path, seconds: float = 2.5) -> tuple[int, str, float]:
+    """`swerve run --headless --out RUN ARGS`; once ready(), its launcher SIGSTOPped for
+    `seconds` (its in-process router with it), then let go on to its end. Returns (exit
+    code, stderr, wall time of the freeze); every process of it is gone on the way out."""
+    p = subprocess.Popen([*SW, "run", "--headless", "--out", str(run), *args],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pids: dict = {}
+    try:
+        assert wait_until(ready, 300, 0.1)
+        pids = json.loads((run / "pids.json").read_text())
+        p.send_signal(signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(seconds)
+        p.send_signal(signal.SIGCONT)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.send_signal(signal.SIGCONT)
+            p.kill()
+        _kill_all(pids.values())
+    return p.returncode, err, t_stop
 
 
 def _router_losses(run: Path, names, t_stop: float) -> dict:
@@ -209,22 +223,10 @@ def test_a_frozen_launcher_is_seen_by_its_nodes_and_ends_the_game_with_the_reaso
     the plant halts the game there, and on the resume the referee ends it (exit 3, the reason
     in report.json) instead of playing on stale state; nothing is restarted."""
     run = tmp_path / "run"
-    p = subprocess.Popen([*SW, "run", "--headless", "--out", str(run), "--x0", "6", "6",
-                          "--time-limit", "60"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    pids: dict = {}
-    try:
-        assert wait_until(lambda: _rows(run / "truth.csv") > 20 and (run / "pids.json").exists(),
-                          300, 0.1)
-        pids = json.loads((run / "pids.json").read_text())
-        t_stop, _ = _freeze(p, 2.5)
-        out, err = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.send_signal(signal.SIGCONT)
-            p.kill()
-        _kill_all(pids.values())
-    assert p.returncode == 3, err[-1500:]
+    rc, err, t_stop = _frozen_run(
+        ["--x0", "6", "6", "--time-limit", "60"], run=run,
+        ready=lambda: _rows(run / "truth.csv") > 20 and (run / "pids.json").exists())
+    assert rc == 3, err[-1500:]
     rep = json.loads((run / "report.json").read_text())
     assert "the launcher stood still for" in rep["reason"], rep["reason"]
     assert rep["captured"] is False and rep["exit_code"] == 3
@@ -246,30 +248,19 @@ def test_a_frozen_launchers_robots_stop_and_do_not_start_again(tmp_path):
     record the wheels are at 0 within a second of the freeze (the drivers' watchdogs, then
     the router loss) and never turn again -- the drivers refuse the drive commands of the
     game that would go on after the resume; the game ends with the reason, exit 3."""
-    run = tmp_path / "run"
-    p = subprocess.Popen([*SW, "run", "--headless", "--scenario", "left-turn", "--speedup", "8",
-                          "--seed", "1", "--out", str(run)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    pids: dict = {}
     from swerve.sim.oi.pty import read_record
-    try:
-        def moving() -> bool:  # both robots under way for a while
-            try:
-                rows = [read_record(str(run / f"robot-sim-{r}.csv")) for r in ("evader",
-                                                                                "pursuer")]
-            except OSError:
-                return False
-            return all(sum(1 for x in rs if x[2] or x[3]) > 60 for rs in rows)
-        assert wait_until(moving, 300, 0.1)
-        pids = json.loads((run / "pids.json").read_text())
-        t_stop, _ = _freeze(p, 2.5)
-        out, err = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.send_signal(signal.SIGCONT)
-            p.kill()
-        _kill_all(pids.values())
-    assert p.returncode == 3, err[-1500:]
+    run = tmp_path / "run"
+
+    def moving() -> bool:  # both robots under way for a while
+        try:
+            rows = [read_record(str(run / f"robot-sim-{r}.csv")) for r in ("evader", "pursuer")]
+        except OSError:
+            return False
+        return (run / "pids.json").exists() and all(
+            sum(1 for x in rs if x[2] or x[3]) > 60 for rs in rows)
+    rc, err, t_stop = _frozen_run(["--scenario", "left-turn", "--speedup", "8", "--seed", "1"],
+                                  run=run, ready=moving)
+    assert rc == 3, err[-1500:]
     rep = json.loads((run / "report.json").read_text())
     assert rep["outcome"] == "failed" and "the launcher stood still for" in rep["reason"], rep
     for robot in ("evader", "pursuer"):
