@@ -37,7 +37,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     estimator = SpeedEstimator(game, dT, float(p["kf_gamma"]),
                                float(p["kf_lambda"]), float(p["ve_tau_s"]))
     # the plant acts on a u one tick after it was decided: the filter predicts with the u held,
-    # the law is evaluated where its u will act (ControlHold)
+    # the switched law is evaluated where its u will act (ControlHold)
     hold = ControlHold(CONTROL_DELAY_TICKS)
     state = {"partition": initial_partition(game, grid), "version": 0, "truth": None,
              "used": 0, "part_t": None}
@@ -91,7 +91,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
         bus.publish("estimate", lambda h: M.SpeedEstimate(h, m.t, ve_hat, var, float(xh[0]),
                                                           float(xh[1]), m.hdr.seq, m.hdr.t_mono))
         if case == "i" and truth is not None:
-            u = pursuer_optimal_u(hold.lead(truth, game, dT), vf, game, controls)
+            # at the truth itself: with the lead the minimax law on V* (grid 101) lost every
+            # replica game from (2, 0) (captured in 6.5 s without it; cases ii, iii gain)
+            u = pursuer_optimal_u(truth, vf, game, controls)
         elif case == "ii" and truth is not None:
             u = switched_u(hold.lead(truth, game, dT), part, game, controls)
         else:
