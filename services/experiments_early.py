@@ -47,8 +47,9 @@ def _build() -> argparse.ArgumentParser:
     fz.add_argument("--evader", choices=("v-star", "turn-centre"), default="v-star",
                     help="v-star: Eq. 6.20 on the project's V*; turn-centre: scripted, "
                          "heads for the pursuer's turn centre")
-    fz.add_argument("--grid", type=_int_at_least(51), default=201,
-                    help="V* grid nodes per axis on [-10, 10]^2 (odd; 201: dx 0.1)")
+    fz.add_argument("--grid", type=_vstar_grid, default="nested",
+                    help="V*: nested (the nested grids of sim/games/fuzzy.VSTAR_LEVELS, README "
+                         "Ch. 4) or N, one grid of N nodes per axis on [-10, 10]^2 (odd, 51..801)")
     fz.add_argument("--out", type=Path, required=True,
                     help="a new or empty folder for the results")
     return p
@@ -62,6 +63,15 @@ _positive = number(float, "not a number: {text!r}", _NONNEG,
 
 def _int_at_least(lo: int):
     return number(int, "not an integer: {text!r}", (interval(lo), f"must be >= {lo}: {{text!r}}"))
+
+
+def _vstar_grid(text: str):
+    if text == "nested":
+        return text
+    v = _int_at_least(51)(text)
+    if v > 801 or v % 2 == 0:
+        raise argparse.ArgumentTypeError(f"nested or an odd N in 51..801: {text!r}")
+    return v
 
 
 _NUMERIC_CHOICES = {"dt": float, "substeps": int, "target": float}
@@ -186,13 +196,13 @@ def _fuzzy(args) -> int:
         raise UsageError("--games is at most 1000")
     if args.t_max > 3600:
         raise UsageError("--t-max is at most 3600 s")
-    if args.grid > 801 or args.grid % 2 == 0:
-        raise UsageError("--grid must be odd (a node at the origin) and at most 801")
     t0 = time.perf_counter()
     from ..common.grid import Grid
 
-    grid = Grid(args.grid, S.GRID.bound)
-    vf = S.value_function(grid=grid) if args.evader == "v-star" else None
+    vf = None
+    if args.evader == "v-star":
+        vf = (S.nested_value() if args.grid == "nested"
+              else S.value_function(grid=Grid(args.grid, S.GRID.bound)))
     solve_s = time.perf_counter() - t0
     p = FuzzyParams(sigma=args.sigma, reinf_rate_scale=args.reinf_rate_scale)
     with progress(2 * args.games, "fuzzy games", "games") as bar:
@@ -214,12 +224,7 @@ def _fuzzy(args) -> int:
         evader=args.evader, seed=args.seed, sigma=args.sigma, t_max_s=args.t_max,
         reinf_rate_scale=args.reinf_rate_scale,
         game=S.GAME.as_dict(), dt_s=S.DT,
-        v_star={"grid": grid.as_dict(), "dx": grid.dx, "solve_s": solve_s,
-                "V_at_0_1": (float(grid.interpolate(vf.V, np.array([0.0, 1.0])))
-                             if vf is not None else None),
-                "finite_fraction": float(vf.finite.mean()) if vf is not None else None,
-                "kruzkov_positive_fraction": float((vf.z > 0).mean()) if vf is not None
-                else None},
+        v_star=None if vf is None else S.describe_v_star(vf, solve_s),
         wall_s=time.perf_counter() - t0)
     (args.out / "fuzzy.json").write_text(json.dumps(out, indent=1))
     g0 = {name: games[0] for name, games in res.items()}

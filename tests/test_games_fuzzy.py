@@ -128,7 +128,7 @@ def test_scripted_evader_and_bad_input(coarse_vf):
 
 @pytest.mark.parametrize("args", [["--games", "0"], ["--games", "-3"], ["--sigma", "0"],
                                   ["--games", "x"], ["--evader", "smart"], ["--grid", "200"],
-                                  ["--grid", "21"], ["--games", "1001"]])
+                                  ["--grid", "21"], ["--grid", "nest"], ["--games", "1001"]])
 def test_cli_fuzzy_bad_input(args, tmp_path):
     p = run_cli(["experiment", "fuzzy", *args, "--out", str(tmp_path / "o")])
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
@@ -148,11 +148,14 @@ def test_cli_fuzzy(tmp_path):
 
 
 @pytest.mark.slow
-def test_v_star_of_the_experiment_is_finite_for_l_0_15():
-    """Sec. 4.4's l = 0.15 lies above Isaacs' threshold (0.128 at g = 0.5): V* is finite on the
-    whole experiment grid ([-10, 10]^2 at 201 nodes), so the evader plays Eq. 6.20 on V* itself
-    (the [-3, 3]^2 box of before was inf on 99.8 % of its nodes: the box edge)."""
-    vf = S.value_function()
-    assert S.GRID.bound == 10.0 and S.GRID.n == 201
-    assert vf.finite.all()
-    assert 15.0 < S.GRID.interpolate(vf.V, np.array([0.0, 1.0])) < 21.0   # 18.1 s measured
+def test_v_star_of_the_experiment_resolves_the_capture_channel():
+    """Sec. 4.4's l = 0.15 lies just above Isaacs' threshold (0.128 at g = 0.5). The experiment's
+    V* (nested grids, dx 0.00625 in [-1.25, 1.25]^2) is finite on every node of every grid and
+    keeps the direct-capture channel ahead of the disc open: on the axis it is within 0.05 s of
+    the universal line (x2 - l) / (vp - ve) at 0.3 (0.178 s measured) and under 3 s at 1 (2.40 s;
+    one uniform grid, dx 0.1 on [-10, 10]^2: 18.1 s)."""
+    vf = S.nested_value()
+    assert [v.grid.dx for v in vf.levels] == pytest.approx([0.2, 0.025, 0.00625])
+    assert all(v.finite.all() for v in vf.levels)
+    assert vf.value((0.0, 0.3)) == pytest.approx(0.15, abs=0.05)
+    assert vf.value((0.0, 1.0)) < 3.0

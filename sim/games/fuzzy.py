@@ -20,16 +20,21 @@ import numpy as np
 from ...common.errors import InvalidParameter
 from ...common.games import fuzzy as F
 from ...common.grid import Controls, Grid
+from ...common.hj.nested import NestedValue, solve_hji_nested
 from ...common.hj.solvers import ValueFunction, solve_hji
 from ...common.pursuit.feedback import evader_heading
 from ...common.pursuit.game import Game, Pose, evader_step, pursuer_step, to_reduced
 from ...common.pursuit.laws import apply_law
 
 GAME = Game(vp=2.0, ve=1.0, r=1.0, l=0.15)     # Sec. 4.4.1
-# [-10, 10]^2 at 201 nodes (dx = 0.1, the capture disc 3 cells wide): V* finite on every node
-# for l = 0.15 (V*(0, 1) = 18.1 s). The smaller [-3, 3]^2 box of before was inf on most of its
-# nodes -- the box edge, not the game (even l = 0.45 was inf on 70 % of it).
+# One uniform grid (`--grid N`): [-10, 10]^2; at 201 nodes (dx = 0.1) V* is finite on every node
+# for l = 0.15 but far from converged (V*(0, 1) = 18.1 s; 10.6 s at 401). The smaller [-3, 3]^2
+# box of before was inf on most of its nodes -- the box edge, not the game.
 GRID = Grid(201, 10.0)
+# The default V*: nested grids, coarse to fine (common/hj/nested; README, Ch. 4, the convergence
+# table of tests/bench/bench_fuzzy_vstar.py)
+VSTAR_LEVELS = (Grid(101, 10.0), Grid(201, 2.5), Grid(401, 1.25))  # dx 0.2 / 0.025 / 0.00625
+VSTAR_REACH = 200.0  # horizons kept in the nested solve: the thin channel needs it (nested's doc)
 CONTROLS = Controls()
 DT = 0.05          # control period (s)
 SUBSTEPS = 5       # capture tested every 0.01 s (closing speed <= 3: 0.03 per sub-step)
@@ -37,7 +42,36 @@ T_MAX = 60.0
 
 
 def value_function(game: Game = GAME, grid: Grid = GRID) -> ValueFunction:
+    """V* on one uniform grid."""
     return solve_hji(game, grid, CONTROLS)
+
+
+def nested_value(game: Game = GAME, levels=VSTAR_LEVELS, on_round=None) -> NestedValue:
+    """V* on the nested grids `levels` (common/hj/nested)."""
+    return solve_hji_nested(game, levels, CONTROLS, reach=VSTAR_REACH, on_round=on_round)
+
+
+def _at(vf, x) -> ValueFunction:
+    """The ValueFunction that answers at x (the finest nested grid holding x)."""
+    return vf.pick(x) if isinstance(vf, NestedValue) else vf
+
+
+V_POINTS = ((0.0, 1.0), (1.0, 0.0), (0.0, 0.3), (0.0, -1.0), (2.0, 2.0))  # reported V* states
+
+
+def describe_v_star(vf: ValueFunction | NestedValue, solve_s: float) -> dict:
+    """fuzzy.json's v_star: the grid(s), V* at V_POINTS, the finite share per grid."""
+    levels = vf.levels if isinstance(vf, NestedValue) else (vf,)
+    out = {"grids": [dict(v.grid.as_dict(), dx=v.grid.dx) for v in levels],
+           "solve_s": round(solve_s, 1),
+           "finite_fraction": [float(v.finite.mean()) for v in levels],
+           "kruzkov_positive_fraction": [float((v.z > 0).mean()) for v in levels]}
+    for x in V_POINTS:
+        here = _at(vf, x)
+        out[f"V_at_{x[0]:g}_{x[1]:g}"] = float(here.grid.interpolate(here.V, np.array(x)))
+    if isinstance(vf, NestedValue):
+        out["rounds"] = vf.rounds
+    return out
 
 
 @dataclass
@@ -60,7 +94,7 @@ def turn_centre_heading(x: np.ndarray, pose: Pose, game: Game) -> float:
     return math.atan2(cx - x[0], -x[1]) + pose.y3
 
 
-def play(vf: ValueFunction | None, learning: bool, rng: np.random.Generator,
+def play(vf: ValueFunction | NestedValue | None, learning: bool, rng: np.random.Generator,
          p: F.FuzzyParams = F.FuzzyParams(), game: Game = GAME, t_max: float = T_MAX,
          dt: float = DT, substeps: int = SUBSTEPS, evader: str = "v-star",
          evader0: tuple = (1.0, 0.0)) -> FuzzyGame:
@@ -79,7 +113,6 @@ def play(vf: ValueFunction | None, learning: bool, rng: np.random.Generator,
     h = dt / substeps
     rec = {k: [] for k in ("t", "px", "py", "ph", "ex", "ey", "u", "s", "s_explore", "phi",
                            "phi_dot", "r", "delta", "stagnant", "kruzkov_positive")}
-    zgrid = None if vf is None else vf.z.reshape(vf.grid.n, vf.grid.n)
     captured, t_cap = False, None
     steps = int(round(t_max / dt))
     for k in range(steps):
@@ -91,8 +124,9 @@ def play(vf: ValueFunction | None, learning: bool, rng: np.random.Generator,
         u_min = apply_law("min_distance", x, CONTROLS.u, game.vp, game.r)
         u_max = apply_law("max_distance", x, CONTROLS.u, game.vp, game.r)
         u = F.compile_objectives(s_exp, u_min, u_max)
+        here = None if vf is None else _at(vf, x)
         if evader == "v-star":
-            d_abs = evader_heading(x, vf, game, CONTROLS) + pose.y3
+            d_abs = evader_heading(x, here, game, CONTROLS) + pose.y3
         else:
             d_abs = turn_centre_heading(x, pose, game)
         for key, val in (("t", t), ("px", pose.y1), ("py", pose.y2), ("ph", pose.y3),
@@ -100,8 +134,9 @@ def play(vf: ValueFunction | None, learning: bool, rng: np.random.Generator,
                          ("phi", phi), ("phi_dot", rate),
                          ("stagnant", float(F.stagnant(phi, rate))),
                          # the evader's V* information at its state: z = exp(-lam V*) > 0
-                         ("kruzkov_positive", math.nan if zgrid is None else
-                          float(vf.grid.contains(x) and vf.grid.interpolate(zgrid, x) > 0))):
+                         ("kruzkov_positive", math.nan if here is None else
+                          float(here.grid.contains(x) and here.grid.interpolate(
+                              here.z.reshape(here.grid.n, here.grid.n), x) > 0))):
             rec[key].append(val)
         for m in range(substeps):
             pose = pursuer_step(game, pose, u, h)
@@ -129,7 +164,7 @@ def play(vf: ValueFunction | None, learning: bool, rng: np.random.Generator,
     return FuzzyGame(learning, captured, t_cap, series)
 
 
-def run(games: int, seed: int, vf: ValueFunction | None = None,
+def run(games: int, seed: int, vf: ValueFunction | NestedValue | None = None,
         p: F.FuzzyParams = F.FuzzyParams(), t_max: float = T_MAX,
         evader: str = "v-star", on_progress=None) -> dict:
     """`games` games per scenario, game g's noise from (seed, g) -- the same draws with and
@@ -138,7 +173,7 @@ def run(games: int, seed: int, vf: ValueFunction | None = None,
     if games < 1:
         raise InvalidParameter(f"games must be >= 1, got {games}")
     if vf is None and evader == "v-star":
-        vf = value_function()
+        vf = nested_value()
     out = {}
     done = 0
     for name, learning in (("without_learning", False), ("with_learning", True)):
