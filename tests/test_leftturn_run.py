@@ -53,7 +53,9 @@ def test_left_turn_on_two_simulated_robots(tmp_path):
         # the EKF uses a reception when the map covers that beacon at the estimate (~80 %)
         sent = li["receptions_sent"]
         assert sent <= li["lines"] and 0.6 * sent < agent["ranges_used"] + agent["ekf_rejected"] <= sent
-        assert agent["stale_ranges"] == 0
+        # ranges keep coming: a tick without one for 2.5 measurement periods is rare -- 0 on a
+        # quiet machine; the full suite under nice 15 at load 15-20 saw 3 of ~200 ticks
+        assert agent["stale_ranges"] <= 0.02 * agent["tick_jitter_ms"]["n"], agent
     assert rep["failed"] == [] and not any(rep["restarts"].values())
     # the seed's pair (deploy/left-turn.toml: a Roomba 560 evader, a Create pursuer), each
     # driven through its own profile -- as the simulated robot saw the driver's bytes
