@@ -84,6 +84,9 @@ def _child(argv: list, cwd: str) -> None:
 
 def serve() -> None:
     import swerve.services.cli  # noqa: F401  (the fork's head start)
+    # the CLI's start no longer loads numba and numpy (tests/test_usage.py); most cases here
+    # (solve, run, plot, service, experiment) do: loaded once here, not in every child
+    import swerve.common.pursuit.game  # noqa: F401
 
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
