@@ -117,3 +117,53 @@ def test_a_few_falls_from_a_smaller_speed_stay_warm_and_equal_the_cold_update(ga
     f = cold.value.finite
     assert np.array_equal(warm.value.finite, f)
     assert np.max(np.abs(warm.value.V[f] - cold.value.V[f])) <= TOL_S
+
+
+@pytest.fixture
+def direct_kernel():
+    """Switch the fixed-law modes to session 4's direct evaluation (solvers.FOOT_TABLES = 0)
+    for the duration of a with-block."""
+    import contextlib
+
+    from swerve.common.hj import solvers
+
+    @contextlib.contextmanager
+    def switch():
+        solvers.FOOT_TABLES = 0
+        try:
+            yield
+        finally:
+            solvers.FOOT_TABLES = 1
+    return switch
+
+
+def test_the_foot_tables_give_the_direct_values_bit_for_bit_with_fewer_evaluations(
+        game, grid51, direct_kernel):
+    """kernels.feet_row / hjb_table_update replay hjb_update's arithmetic and skip only the
+    evaluations of nodes that do not read a change (issue 10 item 7, session 5): cold, warm
+    and the avoiding mode (Eq. 5.33, Edge.TARGET) give the same floats as the direct kernel."""
+    p0 = initial_partition(game, grid51)
+    u = _sigma1_u(game, grid51, __import__("swerve.common.grid", fromlist=["Controls"]).Controls(),
+                  p0)
+    kw = dict(avoid=p0.labels == SIGMA0, evader_reaches=True)
+    d_set = p0.labels == SIGMA2
+    fewer = 0
+    for ve in (0.5, 1.0, 1.3, 1.9):
+        g = game.with_ve(ve)
+        tab = solve_hjb(g, grid51, d_set, u, **kw)
+        warm_tab = solve_hjb(g, grid51, d_set, u, start=solve_hjb(game.with_ve(ve - 0.05),
+                                                                  grid51, d_set, u, **kw), **kw)
+        avoid_tab = solve_hjb(g, grid51, ~d_set, u, evader_reaches=False)
+        with direct_kernel():
+            direct = solve_hjb(g, grid51, d_set, u, **kw)
+            warm_direct = solve_hjb(g, grid51, d_set, u, start=solve_hjb(
+                game.with_ve(ve - 0.05), grid51, d_set, u, **kw), **kw)
+            avoid_direct = solve_hjb(g, grid51, ~d_set, u, evader_reaches=False)
+        assert np.array_equal(tab.z, direct.z), ve
+        assert np.array_equal(tab.touched, direct.touched), ve
+        assert warm_tab.warm and warm_direct.warm
+        assert np.array_equal(warm_tab.z, warm_direct.z), ve
+        assert np.array_equal(avoid_tab.z, avoid_direct.z), ve
+        assert tab.iterations <= direct.iterations and warm_tab.iterations <= warm_direct.iterations
+        fewer += tab.iterations < direct.iterations
+    assert fewer >= 3

@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..interp import bilinear_split2
+from ..interp import bilinear_split2, cell2
 from .settings import Edge, Kind, Mode
 
 # int constants for the jitted code (the enums name them for everyone else)
@@ -59,6 +59,7 @@ class KernelParams(NamedTuple):
     z_cap: float
     eps: float
     max_sweeps: int
+    tables: int = 1  # the fixed-law modes' foot tables (feet_row); 0: hjb_update directly
 
 
 @nb.njit(cache=True, inline="always")
@@ -287,6 +288,150 @@ def update_node(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs,
     return hjb_update(k, z, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale, prm.lam, prm.edge, sense)
 
 
+# ---------------------------------------------------------- foot tables of the fixed-law modes
+#
+# In the fixed-law modes (hjb_update) a node's foot points x_k + h_k (a_k + s e_d) do not depend
+# on z, so the FMSL computes them once per node and solve -- the cell, the bilinear weights (the
+# node's own weight apart) and c = exp(-lam h_k) -- and every later evaluation of the node (up
+# to 8 in the march, 4-10 in the sweeps) only reads four z per heading: 0.19 against 0.65 us
+# per evaluation at grid 201 (36 headings). The arithmetic is hjb_update's, operation for
+# operation, so the values are bit-identical to it (the classic method still calls hjb_update:
+# tests/test_solvers compares the two). A row also records which of the node's 3 x 3
+# neighbours its feet read (`dep`, bit (di + 1) * 3 + (dj + 1)), so a neighbour's change
+# re-evaluates only the nodes that read it (band_sweeps) -- the skipped evaluations would have
+# returned the value already computed, so that too leaves every value as it was.
+# Rows are numbered in the order nodes are first evaluated: slot[k] = row of node k or -1,
+# slot[nn] = rows in use; the arrays double when full (feet_grow).
+FEET_MIN_ROWS = 1024
+
+
+@nb.njit(cache=True)
+def feet_alloc(nn, nd, rows):
+    """Empty foot tables (slot, base, wts, bself, cc, dep) for nn nodes and nd headings with
+    room for `rows` nodes."""
+    slot = np.full(nn + 1, -1, dtype=np.int64)
+    slot[nn] = 0
+    rows = max(min(rows, nn), 1)
+    return (slot, np.empty((rows, nd), dtype=np.int64), np.empty((rows, nd, 4)),
+            np.empty((rows, nd)), np.empty(rows), np.empty(rows, dtype=np.int64))
+
+
+@nb.njit(cache=True)
+def feet_grow(base, wts, bself, cc, dep):
+    """The same tables with twice the rows."""
+    rows = base.shape[0]
+    nb2 = np.empty((2 * rows, base.shape[1]), dtype=np.int64)
+    nw = np.empty((2 * rows, base.shape[1], 4))
+    ns = np.empty((2 * rows, base.shape[1]))
+    nc = np.empty(2 * rows)
+    nd = np.empty(2 * rows, dtype=np.int64)
+    nb2[:rows] = base
+    nw[:rows] = wts
+    ns[:rows] = bself
+    nc[:rows] = cc
+    nd[:rows] = dep
+    return nb2, nw, ns, nc, nd
+
+
+@nb.njit(cache=True)
+def feet_row(k, r, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale, lam):
+    """Fill row r with node k's feet: hjb_update's foot point, foot_value's box test and
+    bilinear_split2's cell and weights (a corner on node k moves to bself, a zero weight
+    stays 0), base = the cell's lower-left node or -1 outside the box."""
+    i = k // n2
+    j = k - i * n2
+    x1 = lo1 + i * dx
+    x2 = lo2 + j * dx
+    hk = h[k]
+    cc[r] = math.exp(-lam * hk)
+    ke = k if ev.shape[0] > 1 else 0
+    a1 = fu[k, 0, 0]
+    a2 = fu[k, 0, 1]
+    hi1 = lo1 + (n1 - 1) * dx
+    hi2 = lo2 + (n2 - 1) * dx
+    mask = 0
+    for jd in range(ev.shape[1]):
+        p1 = x1 + hk * (a1 + ev_scale * ev[ke, jd, 0])
+        p2 = x2 + hk * (a2 + ev_scale * ev[ke, jd, 1])
+        b_self = 0.0
+        if p1 >= lo1 and p1 <= hi1 and p2 >= lo2 and p2 <= hi2:
+            i0, j0, s, t = cell2(n1, n2, lo1, lo2, dx, dx, p1, p2)
+            base[r, jd] = i0 * n2 + j0
+            for a in range(2):
+                wi = (1.0 - s) if a == 0 else s
+                for c in range(2):
+                    wj = (1.0 - t) if c == 0 else t
+                    w = wi * wj
+                    if w > 0.0:
+                        di = i0 + a - i
+                        dj = j0 + c - j
+                        if di == 0 and dj == 0:
+                            b_self += w
+                            w = 0.0
+                        elif -1 <= di <= 1 and -1 <= dj <= 1:
+                            mask |= 1 << ((di + 1) * 3 + (dj + 1))
+                        else:
+                            mask = -1  # a foot beyond the neighbours: every change counts
+                    else:
+                        w = 0.0
+                    wts[r, jd, 2 * a + c] = w
+        else:
+            base[r, jd] = -1
+        bself[r, jd] = b_self
+    dep[r] = mask
+
+
+@nb.njit(cache=True, inline="always")
+def feet_new_row(k, slot, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale,
+                 lam):
+    """Give node k the next row (the caller grew the tables if they were full) and fill it."""
+    nn = n1 * n2
+    r = slot[nn]
+    feet_row(k, r, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale, lam)
+    slot[k] = r
+    slot[nn] = r + 1
+    return r
+
+
+@nb.njit(cache=True, inline="always")
+def hjb_table_update(r, z, n2, base, wts, bself, cc, out_rest, sense):
+    """hjb_update of the node of row r, from the row (bit-identical): out_rest is the rest of
+    a foot outside the box (1 for Edge.TARGET, else 0)."""
+    c = cc[r]
+    best = 0.0 if sense > 0 else 1.0
+    for jd in range(base.shape[1]):
+        b = base[r, jd]
+        if b < 0:
+            cand = solve_self(c, 0.0, out_rest)
+        else:
+            rest = 0.0
+            rest += wts[r, jd, 0] * z[b]
+            rest += wts[r, jd, 1] * z[b + 1]
+            rest += wts[r, jd, 2] * z[b + n2]
+            rest += wts[r, jd, 3] * z[b + n2 + 1]
+            cand = solve_self(c, bself[r, jd], rest)
+        if sense > 0:
+            if cand > best:
+                best = cand
+        elif cand < best:
+            best = cand
+    return best
+
+
+@nb.njit(cache=True, inline="always")
+def uses_tables(prm):
+    return prm.mode != MODE_HJI and prm.tables != 0
+
+
+@nb.njit(cache=True, inline="always")
+def reads(slot, dep, m, di, dj):
+    """Whether node m's value reads its neighbour at offset (di, dj) (no row yet: True)."""
+    r = slot[m]
+    if r < 0:
+        return True
+    return (dep[r] >> ((di + 1) * 3 + (dj + 1))) & 1 == 1
+
+
 @nb.njit(cache=True)
 def candidates_at(x1, x2, z, n1, n2, lo1, lo2, dx, fu_x, ja_x, ev_x, ev_scale, discs, lam, edge,
                   far_slope):
@@ -372,6 +517,10 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
     keys = np.empty(8 * nn + 16)
     items = np.empty(8 * nn + 16, dtype=np.int64)
     size = 0
+    tab = uses_tables(prm)
+    slot, base, wts, bself, cc, dep = feet_alloc(nn, ev.shape[1], FEET_MIN_ROWS if tab else 1)
+    out_rest = 1.0 if prm.edge == EDGE_TARGET else 0.0
+    sense = 1 if prm.mode == MODE_REACH else -1
     for k in range(nn):
         if kind[k] == TARGET:
             z[k] = 1.0
@@ -400,8 +549,17 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
                 touched[m] = 1
                 imin, imax = min(imin, ii), max(imax, ii)
                 jmin, jmax = min(jmin, jj), max(jmax, jj)
-                cand = update_node(m, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs,
-                                   prm, ubest)
+                if tab:
+                    r = slot[m]
+                    if r < 0:
+                        if slot[nn] == base.shape[0]:
+                            base, wts, bself, cc, dep = feet_grow(base, wts, bself, cc, dep)
+                        r = feet_new_row(m, slot, base, wts, bself, cc, dep, n1, n2, lo1, lo2,
+                                         dx, h, fu, ev, ev_scale, lam)
+                    cand = hjb_table_update(r, z, n2, base, wts, bself, cc, out_rest, sense)
+                else:
+                    cand = update_node(m, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
+                                       discs, prm, ubest)
                 evals += 1
                 if cand >= z_cap and cand > z[m]:
                     z[m] = cand
@@ -409,14 +567,14 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
                         size = heap_push(keys, items, size, cand, m)
     ok, evals_s, _ = band_sweeps(z, touched, touched.copy(), imin, imax, jmin, jmax, kind,
                                  n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm,
-                                 ubest, -1)
+                                 ubest, -1, slot, base, wts, bself, cc, dep)
     return z, touched, evals + evals_s, ok
 
 
 @nb.njit(cache=True)
 def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo2, dx, h, fu,
                 ja, ev,
-                ev_scale, discs, prm, ubest, max_falls):
+                ev_scale, discs, prm, ubest, max_falls, slot, base, wts, bself, cc, dep):
     """Gauss-Seidel sweeps on the band (in place on z, touched, dirty): a node is recomputed only
     while one of its neighbours changed by more than eps (in time units) since it was last
     computed; a node that turns positive adds its neighbours to the band. Returns (ok, node
@@ -428,6 +586,10 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
     tol = lam * eps
     evals = 0
     fell = 0
+    nn = n1 * n2
+    tab = uses_tables(prm)
+    out_rest = 1.0 if prm.edge == EDGE_TARGET else 0.0
+    sense = 1 if prm.mode == MODE_REACH else -1
     for sweep in range(max_sweeps):
         any_dirty = False
         order = sweep % 4
@@ -443,8 +605,17 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
                 dirty[k] = 0
                 if kind[k] != FREE:
                     continue
-                cand = update_node(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs,
-                                   prm, ubest)
+                if tab:
+                    r = slot[k]
+                    if r < 0:
+                        if slot[nn] == base.shape[0]:
+                            base, wts, bself, cc, dep = feet_grow(base, wts, bself, cc, dep)
+                        r = feet_new_row(k, slot, base, wts, bself, cc, dep, n1, n2, lo1, lo2,
+                                         dx, h, fu, ev, ev_scale, lam)
+                    cand = hjb_table_update(r, z, n2, base, wts, bself, cc, out_rest, sense)
+                else:
+                    cand = update_node(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
+                                       discs, prm, ubest)
                 evals += 1
                 if cand < z_cap:
                     cand = 0.0
@@ -465,8 +636,9 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
                             continue
                         m = ii * n2 + jj
                         if kind[m] == FREE and not (di == 0 and dj == 0):
-                            dirty[m] = 1
-                            any_dirty = True
+                            if not tab or reads(slot, dep, m, -di, -dj):
+                                dirty[m] = 1
+                                any_dirty = True
                             if touched[m] == 0:
                                 # a newly reached node's neighbours join the band
                                 touched[m] = 1
@@ -513,9 +685,11 @@ def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
             jmin, jmax = min(jmin, j), max(jmax, j)
     if imax < 0:
         return z, touched, 0, True, 0
+    rows = 2 * (imax - imin + 1) * (jmax - jmin + 1) if uses_tables(prm) else 1
+    slot, base, wts, bself, cc, dep = feet_alloc(nn, ev.shape[1], rows)
     ok, evals, fell = band_sweeps(z, touched, touched.copy(), imin, imax, jmin, jmax, kind,
                                   n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm,
-                                  ubest, max_falls)
+                                  ubest, max_falls, slot, base, wts, bself, cc, dep)
     return z, touched, evals, ok and fell <= max_falls, fell
 
 

@@ -80,6 +80,11 @@ LAM_SCALE = 0.15
 # from a larger one)
 WARM_MAX_FALLS = 32
 REACH_FACTOR = 10.0  # nodes are propagated while V < REACH_FACTOR * horizon
+# 1: the fmsl evaluates the fixed-law modes through per-node foot tables (kernels.feet_row:
+# bit-identical values, 3.4x cheaper evaluations, only the nodes that read a change are
+# re-evaluated); 0: hjb_update directly at every evaluation (session 4's kernel; the benches'
+# same-run baseline, tests/bench/bench_warm_update.py)
+FOOT_TABLES = 1
 # The fixed-law HJB (the sigma_2 update) trades two errors with lam: too small and the reach set
 # shrinks at its border (the evader re-enters sigma_2 from sigma_1 and the switched law cycles);
 # too large and it smears (sigma_2 covers the grid). The set {V < inf} of a z-scheme is decided
@@ -229,7 +234,7 @@ def solve(dyn: GridDynamics, grid: Grid, kind: np.ndarray, settings: SolverSetti
     lam = settings.lam
     eps = settings.tolerance
     prm = K.KernelParams(int(settings.mode), int(settings.edge), lam, float(settings.far_slope),
-                         settings.z_cap, float(eps), int(settings.max_sweeps))
+                         settings.z_cap, float(eps), int(settings.max_sweeps), int(FOOT_TABLES))
     kind_flat = np.ascontiguousarray(kind.reshape(-1), dtype=np.int8)
     t0 = time.perf_counter()
     touched = None
