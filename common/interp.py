@@ -36,6 +36,14 @@ def cell2(n1, n2, lo1, lo2, d1, d2, p1, p2):
 
 
 @nb.njit(cache=True, inline="always")
+def corner_weights2(n1, n2, lo1, lo2, d1, d2, p1, p2):
+    """(i0, j0, w00, w01, w10, w11): the cell of (p1, p2) (cell2) and the bilinear weights of
+    its corners [i0 + a, j0 + c] as w_ac (the one place they are written)."""
+    i0, j0, s, t = cell2(n1, n2, lo1, lo2, d1, d2, p1, p2)
+    return i0, j0, (1.0 - s) * (1.0 - t), (1.0 - s) * t, s * (1.0 - t), s * t
+
+
+@nb.njit(cache=True, inline="always")
 def bilinear_split2(z, n1, n2, lo1, lo2, d1, d2, p1, p2, k_self):
     """Interpolant of the flat array z at (p1, p2) split as (weight on node k_self, the rest)
     -- the kernels solve a node's dependence on itself exactly. k_self = -1: no split."""

@@ -16,31 +16,37 @@ def wait_until(cond, timeout: float = 2.0, period: float = 0.01) -> bool:
 JUMP_S = 1.0  # V* varying by more than this within 0.2 m of x0: a barrier start, left out
 
 
-def minimax_errors(game, controls, n: int, starts, t_max: float = 60.0) -> tuple[list, list]:
+def minimax_errors(game, controls, n: int, starts, t_max: float = 60.0, patch: bool = False,
+                   reference=None) -> tuple[list, list]:
     """Case (i) of Sec. 6.5.2 against V*: both players minimax on V* of grid n (feedback.
-    pursuer_optimal_u vs evader_heading). Returns ([(capture time - V*(x0), V*(x0), x0)] for
-    the smooth starts (V* does not jump by more than JUMP_S within 0.2 m: where it does, V*(x0)
-    is a value from one side of the barrier), [x0 left out]). Not captured: time inf."""
+    pursuer_optimal_u vs evader_heading), with patch=True on solvers.solve_hji_patch's finer V*
+    near the pursuer. V*(x0) is that of grid n, or of `reference` = (Grid, V) -- a converged
+    solution. Returns ([(capture time - V*(x0), V*(x0), x0)] for the smooth starts (V* does not
+    jump by more than JUMP_S within 0.2 m: where it does, V*(x0) is a value from one side of the
+    barrier), [x0 left out]). Not captured: time inf."""
     import numpy as np
 
     from swerve.common.grid import Grid
-    from swerve.common.hj.solvers import solve_hji
+    from swerve.common.hj.solvers import solve_hji, solve_hji_patch
     from swerve.common.pursuit.feedback import evader_heading, pursuer_optimal_u
     from swerve.sim.pursuit_sim import play
 
     grid = Grid(n, 10.0)
     vf = solve_hji(game, grid, controls)
+    if patch:
+        vf = solve_hji_patch(game, vf, controls)
+    ref_grid, ref_V = (grid, vf.V) if reference is None else reference
     rows, left_out = [], []
     for x0 in starts:
         x0 = np.asarray(x0, dtype=float)
-        around = [grid.interpolate(vf.V, x0 + np.array(d)) for d in
+        around = [ref_grid.interpolate(ref_V, x0 + np.array(d)) for d in
                   ((0.2, 0), (-0.2, 0), (0, 0.2), (0, -0.2), (0, 0))]
         if max(around) - min(around) > JUMP_S:
             left_out.append(tuple(float(c) for c in x0))
             continue
         tr = play(game, x0, lambda x: pursuer_optimal_u(x, vf, game, controls),
                   lambda x: evader_heading(x, vf, game, controls), t_max=t_max)
-        v = grid.interpolate(vf.V, x0)
+        v = ref_grid.interpolate(ref_V, x0)
         rows.append(((tr.capture_time if tr.captured else float("inf")) - v, v,
                      tuple(float(c) for c in x0)))
     return rows, left_out

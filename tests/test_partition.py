@@ -176,6 +176,17 @@ def test_minimax_pursuer_captures_near_the_pursuer(game, controls, x0):
     assert abs(tr.capture_time - v) <= 0.5 * v
 
 
+def _near_starts(game, count: int = 16) -> list:
+    """Uniform starts in [-3, 3]^2 outside the capture disc (seed 0; bench_minimax's draw)."""
+    rng = np.random.default_rng(0)
+    starts = []
+    while len(starts) < count:
+        x = rng.uniform(-3.0, 3.0, 2)
+        if np.hypot(*x) > game.l:
+            starts.append(x)
+    return starts
+
+
 MINIMAX_TOL_S = 0.5  # 5 plant periods; measured max 0.44 s over 36 smooth starts at grid 201
 MINIMAX_L1 = 0.05  # measured 3.1 % (python tests/bench/bench_minimax.py 40 201 3)
 @pytest.mark.slow
@@ -187,15 +198,31 @@ def test_minimax_capture_times_agree_with_v_star_near_the_pursuer(game, controls
     more), or the evader's own V* walks it into capture (-2.5 s); at grid 201 the capture time
     is V*(x0) within 0.5 s (5 periods) at every start away from a jump of V*, L1 <= 5 %.
     Grid 51 fails this (L1 ~ 60 %)."""
-    rng = np.random.default_rng(0)
-    starts = []
-    while len(starts) < 16:
-        x = rng.uniform(-3.0, 3.0, 2)
-        if np.hypot(*x) > game.l:
-            starts.append(x)
-    rows, left_out = minimax_errors(game, controls, 201, starts)  # helpers: both on V* of 201
+    rows, left_out = minimax_errors(game, controls, 201, _near_starts(game))  # both on V*(201)
     assert len(rows) >= 12, left_out
     err = np.array([r[0] for r in rows])
     v = np.array([r[1] for r in rows])
     assert np.all(np.abs(err) <= MINIMAX_TOL_S), list(zip(err.round(2), v.round(2)))
     assert np.abs(err).sum() / v.sum() <= MINIMAX_L1
+
+
+MINIMAX_PATCH_TOL_S = 1.0  # 10 plant periods, a third of a loop; measured max 0.54 s (36 starts)
+MINIMAX_PATCH_L1 = 0.06  # measured 4.1 % against grid 801 (bench_minimax.py 40 51 --patch)
+
+
+@pytest.mark.slow
+def test_minimax_capture_times_at_grid_51_with_the_patch_near_the_pursuer(game, controls):
+    """Issue 10 item 6 at the game's grid: both players minimax on grid 51's V* with the finer
+    V* near the pursuer (solvers.solve_hji_patch: dx 0.1 on |x|_inf <= 5, its rim held at grid
+    51's values) capture within MINIMAX_PATCH_TOL_S of the converged V*(x0) (grid 201's, 0.49 %
+    L1 from grid 801: README) from every smooth start in [-3, 3]^2, L1 <= MINIMAX_PATCH_L1.
+    Without the patch grid 51 is off by up to 26 s (L1 55 %): the barrier's end at the capture
+    disc, which dx = 0.4 does not resolve."""
+    g201 = Grid(201, 10.0)
+    rows, left_out = minimax_errors(game, controls, 51, _near_starts(game), patch=True,
+                                    reference=(g201, solve_hji(game, g201, controls).V))
+    assert len(rows) >= 12, left_out
+    err = np.array([r[0] for r in rows])
+    v = np.array([r[1] for r in rows])
+    assert np.all(np.abs(err) <= MINIMAX_PATCH_TOL_S), list(zip(err.round(2), v.round(2)))
+    assert np.abs(err).sum() <= MINIMAX_PATCH_L1 * v.sum()

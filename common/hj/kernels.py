@@ -39,11 +39,11 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..interp import bilinear_split2, cell2
+from ..interp import bilinear_split2, corner_weights2
 from .settings import Edge, Kind, Mode
 
 # int constants for the jitted code (the enums name them for everyone else)
-FREE, TARGET, AVOID = int(Kind.FREE), int(Kind.TARGET), int(Kind.AVOID)
+FREE, TARGET, AVOID, FIXED = int(Kind.FREE), int(Kind.TARGET), int(Kind.AVOID), int(Kind.FIXED)
 EDGE_ABSORB, EDGE_FARFIELD, EDGE_TARGET = int(Edge.ABSORB), int(Edge.FARFIELD), int(Edge.TARGET)
 MODE_HJI, MODE_REACH = int(Mode.HJI), int(Mode.HJB_REACH)
 NO_DISCS = np.zeros((0, 4))  # rows (c1, c2, radius, kind): exact target (kind 1) / avoid (2) discs
@@ -355,26 +355,22 @@ def feet_row(k, r, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, e
         p2 = x2 + hk * (a2 + ev_scale * ev[ke, jd, 1])
         b_self = 0.0
         if p1 >= lo1 and p1 <= hi1 and p2 >= lo2 and p2 <= hi2:
-            i0, j0, s, t = cell2(n1, n2, lo1, lo2, dx, dx, p1, p2)
+            i0, j0, w00, w01, w10, w11 = corner_weights2(n1, n2, lo1, lo2, dx, dx, p1, p2)
             base[r, jd] = i0 * n2 + j0
-            for a in range(2):
-                wi = (1.0 - s) if a == 0 else s
-                for c in range(2):
-                    wj = (1.0 - t) if c == 0 else t
-                    w = wi * wj
-                    if w > 0.0:
-                        di = i0 + a - i
-                        dj = j0 + c - j
-                        if di == 0 and dj == 0:
-                            b_self += w
-                            w = 0.0
-                        elif -1 <= di <= 1 and -1 <= dj <= 1:
-                            mask |= 1 << ((di + 1) * 3 + (dj + 1))
-                        else:
-                            mask = -1  # a foot beyond the neighbours: every change counts
-                    else:
+            for q, w in enumerate((w00, w01, w10, w11)):
+                if w > 0.0:
+                    di = i0 + q // 2 - i
+                    dj = j0 + q % 2 - j
+                    if di == 0 and dj == 0:
+                        b_self += w
                         w = 0.0
-                    wts[r, jd, 2 * a + c] = w
+                    elif -1 <= di <= 1 and -1 <= dj <= 1:
+                        mask |= 1 << ((di + 1) * 3 + (dj + 1))
+                    else:
+                        mask = -1  # a foot beyond the neighbours: every change counts
+                else:
+                    w = 0.0
+                wts[r, jd, q] = w
         else:
             base[r, jd] = -1
         bself[r, jd] = b_self
@@ -384,13 +380,16 @@ def feet_row(k, r, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, e
 @nb.njit(cache=True, inline="always")
 def feet_new_row(k, slot, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale,
                  lam):
-    """Give node k the next row (the caller grew the tables if they were full) and fill it."""
+    """Give node k the next row (the tables doubled if full) and fill it; returns the tables
+    -- once per node and solve, so the tuple costs nothing per evaluation."""
     nn = n1 * n2
     r = slot[nn]
+    if r == base.shape[0]:
+        base, wts, bself, cc, dep = feet_grow(base, wts, bself, cc, dep)
     feet_row(k, r, base, wts, bself, cc, dep, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale, lam)
     slot[k] = r
     slot[nn] = r + 1
-    return r
+    return base, wts, bself, cc, dep
 
 
 @nb.njit(cache=True, inline="always")
@@ -416,6 +415,18 @@ def hjb_table_update(r, z, n2, base, wts, bself, cc, out_rest, sense):
         elif cand < best:
             best = cand
     return best
+
+
+@nb.njit(cache=True, inline="always")
+def node_value(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm, ubest, tab, slot,
+               base, wts, bself, cc):
+    """The operator at node k: from its foot table row if tab (the row exists), else
+    update_node."""
+    if tab:
+        return hjb_table_update(slot[k], z, n2, base, wts, bself, cc,
+                                1.0 if prm.edge == EDGE_TARGET else 0.0,
+                                1 if prm.mode == MODE_REACH else -1)
+    return update_node(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm, ubest)
 
 
 @nb.njit(cache=True, inline="always")
@@ -492,7 +503,7 @@ def heap_pop(keys, items, size):
 
 
 @nb.njit(cache=True)
-def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
+def fmsl(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
     """Fast-marching semi-Lagrangian solve (Alg. 5 / Alg. 6), then sweeps on the band.
 
     March: accepted set = popped nodes, narrow band = the heap, far = never evaluated (z = 0,
@@ -506,7 +517,8 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
     sweeps restricted to the touched band (accepted + band nodes, growing when a new node turns
     positive) then run to convergence, so the result is the least fixed point of the same
     operator value iteration converges to -- while nodes that cannot reach the set are never
-    touched. Returns (z, touched flags, node evaluations, ok).
+    touched. Nodes of kind FIXED hold z_fix (the boundary data of a refined patch) and are
+    never updated. Returns (z, touched flags, node evaluations, ok).
     """
     lam, z_cap, eps, max_sweeps = prm.lam, prm.z_cap, prm.eps, prm.max_sweeps
     nn = n1 * n2
@@ -526,6 +538,11 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
             z[k] = 1.0
             touched[k] = 1
             size = heap_push(keys, items, size, 1.0, k)
+        elif kind[k] == FIXED:  # a given value (z_fix): accepted when the march reaches it
+            z[k] = z_fix[k]
+            touched[k] = 1
+            if z[k] > 0.0:
+                size = heap_push(keys, items, size, z[k], k)
     evals = 0
     imin, imax, jmin, jmax = n1, -1, n2, -1
     while size > 0:
@@ -549,14 +566,12 @@ def fmsl(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
                 touched[m] = 1
                 imin, imax = min(imin, ii), max(imax, ii)
                 jmin, jmax = min(jmin, jj), max(jmax, jj)
+                if tab and slot[m] < 0:
+                    base, wts, bself, cc, dep = feet_new_row(m, slot, base, wts, bself, cc, dep, n1,
+                                                             n2, lo1, lo2, dx, h, fu, ev,
+                                                             ev_scale, lam)
                 if tab:
-                    r = slot[m]
-                    if r < 0:
-                        if slot[nn] == base.shape[0]:
-                            base, wts, bself, cc, dep = feet_grow(base, wts, bself, cc, dep)
-                        r = feet_new_row(m, slot, base, wts, bself, cc, dep, n1, n2, lo1, lo2,
-                                         dx, h, fu, ev, ev_scale, lam)
-                    cand = hjb_table_update(r, z, n2, base, wts, bself, cc, out_rest, sense)
+                    cand = hjb_table_update(slot[m], z, n2, base, wts, bself, cc, out_rest, sense)
                 else:
                     cand = update_node(m, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
                                        discs, prm, ubest)
@@ -605,14 +620,12 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
                 dirty[k] = 0
                 if kind[k] != FREE:
                     continue
+                if tab and slot[k] < 0:
+                    base, wts, bself, cc, dep = feet_new_row(k, slot, base, wts, bself, cc, dep, n1,
+                                                             n2, lo1, lo2, dx, h, fu, ev,
+                                                             ev_scale, lam)
                 if tab:
-                    r = slot[k]
-                    if r < 0:
-                        if slot[nn] == base.shape[0]:
-                            base, wts, bself, cc, dep = feet_grow(base, wts, bself, cc, dep)
-                        r = feet_new_row(k, slot, base, wts, bself, cc, dep, n1, n2, lo1, lo2,
-                                         dx, h, fu, ev, ev_scale, lam)
-                    cand = hjb_table_update(r, z, n2, base, wts, bself, cc, out_rest, sense)
+                    cand = hjb_table_update(slot[k], z, n2, base, wts, bself, cc, out_rest, sense)
                 else:
                     cand = update_node(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
                                        discs, prm, ubest)
@@ -656,7 +669,7 @@ def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
     recursive update, partition.PartitionUpdater): no march, only band sweeps over touched0 (the
     previous band: every node whose foot cell can hold a positive value) with every node dirty.
     From a lower bound the monotone operator only raises values, and the sweeps end at the same
-    least fixed point as fmsl (within eps).
+    least fixed point as fmsl (within eps). FIXED nodes keep z0's values.
 
     The discrete operator is not exactly monotone in the evader's speed (the step h of a node
     shrinks as ve grows), so a start from a smaller ve can lie a little above the new solution
@@ -676,7 +689,7 @@ def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
         if kind[k] == TARGET:
             z[k] = 1.0
             touched[k] = 1
-        elif kind[k] != FREE:
+        elif kind[k] == AVOID:
             z[k] = 0.0
         if touched[k] == 1:
             i = k // n2
@@ -694,7 +707,7 @@ def fmsl_from(z0, touched0, kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale,
 
 
 @nb.njit(cache=True)
-def value_iteration(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
+def value_iteration(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm):
     """Classic semi-Lagrangian value iteration (Alg. 1 / Alg. 2) over the full grid.
 
     In-place sweeps over every free node, alternating the four sweep orders, until the L2 norm
@@ -708,6 +721,8 @@ def value_iteration(kind, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, 
     for k in range(nn):
         if kind[k] == TARGET:
             z[k] = 1.0
+        elif kind[k] == FIXED:
+            z[k] = z_fix[k]
     for sweep in range(max_sweeps):
         acc = 0.0
         order = sweep % 4

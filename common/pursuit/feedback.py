@@ -31,8 +31,12 @@ def switched_u(x: np.ndarray, partition: Partition, game: Game, controls: Contro
 def _foot_z(x: np.ndarray, vf: ValueFunction, game: Game, controls: Controls) -> np.ndarray:
     """z = exp(-lam V*) one step ahead for every (u, d), shape (n_u, n_d): the solver's own
     candidates (kernels.candidates_at: its step, second-order foot, exact capture disc and
-    far-field edge), so the laws play the operator V* is the fixed point of."""
+    far-field edge), so the laws play the operator V* is the fixed point of -- on vf.fine
+    (solvers.solve_hji_patch) where x lies in it, with its step of one fine cell."""
     dyn = game.dynamics(controls)
+    bound = vf.grid.bound
+    if vf.fine is not None and max(abs(float(x[0])), abs(float(x[1]))) <= vf.fine_half:
+        vf = vf.fine  # the finer V* near the capture disc (solvers.solve_hji_patch)
     g = vf.grid
     x1 = np.array([[float(x[0])]])
     x2 = np.array([[float(x[1])]])
@@ -41,7 +45,7 @@ def _foot_z(x: np.ndarray, vf: ValueFunction, game: Game, controls: Controls) ->
     fu = np.empty((u.shape[1], 2))
     fu[:, 0] = np.broadcast_to(a1, u.shape)[0]
     fu[:, 1] = np.broadcast_to(a2, u.shape)[0]
-    ja = _jacobian(dyn, x1, x2, u, g.bound)
+    ja = _jacobian(dyn, x1, x2, u, bound)
     ev, scale = dyn.d_part(x1.reshape(-1), x2.reshape(-1))
     far = 1.0 / (game.vp - game.ve) if game.vp > game.ve else 0.0
     return K.candidates_at(float(x[0]), float(x[1]), vf.z, g.n1, g.n2, g.lo1, g.lo2, g.dx, fu, ja,

@@ -1,14 +1,17 @@
 """Case (i) of Sec. 6.5.2 / Fig. 6.5a (issue 10 item 6): perfect information, both players
 minimax on V* (feedback.pursuer_optimal_u, Eq. 5.3, against the evader's Eq. 6.20 heading),
 from uniform random starts in [-R, R]^2 outside the capture disc; vp=2, ve=1, r=1, l=0.75 on
-[-10, 10]^2, dT = 0.1 s, t_max = 60 s.
+[-10, 10]^2, dT = 0.1 s, t_max = 60 s. Each grid is played on its own V* and, with --patch,
+also on solvers.solve_hji_patch's finer V* near the pursuer.
 
-Reports, against V*(x0) of the same grid: L1 % = 100 sum|t - V*| / sum V* over all starts, and
-over the smooth starts only (V* does not jump by more than 1 s within 0.2 m of x0: at a jump
-V*(x0) interpolates across the barrier, tests/helpers.minimax_errors), the largest |t - V*| of
-those, and the starts left out.
+Reports, against V*(x0) -- the converged V* of grid 801 (tests/bench/out/hji_reference_801.npy,
+written by bench_hji_convergence.py) when it exists, else the grid's own: L1 % = 100
+sum|t - V*| / sum V* over the smooth starts (V* does not jump by more than 1 s within 0.2 m of
+x0: at a jump V*(x0) interpolates across the barrier, tests/helpers.minimax_errors), the largest
+|t - V*| of those, and the starts left out.
 
-    python tests/bench/bench_minimax.py [N_STARTS] [GRID ...] [--half R]   (defaults 40, 51, 3)
+    python tests/bench/bench_minimax.py [N_STARTS] [GRID ...] [--half R] [--patch] [--own]
+    (defaults 40, 51, 3; --own: against each grid's own V*)
 
 Writes tests/bench/out/minimax.json.
 """
@@ -26,10 +29,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parents[1]))
 from helpers import minimax_errors  # noqa: E402
 
-from swerve.common.grid import Controls  # noqa: E402
+from swerve.common.grid import Controls, Grid  # noqa: E402
 from swerve.common.pursuit.game import Game  # noqa: E402
 
 OUT = Path(__file__).parent / "out"
+REF_FILE = OUT / "hji_reference_801.npy"
 
 
 def main() -> int:
@@ -39,6 +43,9 @@ def main() -> int:
         k = args.index("--half")
         half = float(args[k + 1])
         del args[k:k + 2]
+    patch = "--patch" in args
+    own = "--own" in args
+    args = [a for a in args if a not in ("--patch", "--own")]
     n_starts = int(args[0]) if args else 40
     grids = [int(a) for a in args[1:]] or [51]
     game, controls = Game(), Controls()
@@ -48,14 +55,21 @@ def main() -> int:
         x = rng.uniform(-half, half, 2)
         if math.hypot(*x) > game.l:
             starts.append(x)
+    reference, ref_name = None, "own grid"
+    if not own and REF_FILE.exists():
+        V = np.load(REF_FILE)
+        reference, ref_name = (Grid(V.shape[0], 10.0), V), f"grid {V.shape[0]}"
+    print(f"V*(x0) from {ref_name}", flush=True)
     out = []
-    for n in grids:
+    for n, with_patch in [(n, p) for n in grids for p in ((False, True) if patch else (False,))]:
         t0 = time.perf_counter()
-        rows, left_out = minimax_errors(game, controls, n, starts)
+        rows, left_out = minimax_errors(game, controls, n, starts, patch=with_patch,
+                                        reference=reference)
         err = np.array([r[0] for r in rows])
         v = np.array([r[1] for r in rows])
         cap = np.isfinite(err)
-        res = {"grid": n, "starts": n_starts, "box_half_width": half,
+        res = {"grid": n, "patch": with_patch, "reference": ref_name, "starts": n_starts,
+               "box_half_width": half,
                "smooth_starts": len(rows), "left_out_at_a_jump": left_out,
                "not_captured": [r[2] for r in rows if not math.isfinite(r[0])],
                "L1_smooth_pct": float(100 * np.abs(err[cap]).sum() / v[cap].sum()),
@@ -66,7 +80,7 @@ def main() -> int:
                                           if abs(r[0]) > 0.5],
                "wall_s": time.perf_counter() - t0}
         out.append(res)
-        print(f"grid {n}: {len(rows)}/{n_starts} smooth starts ({len(left_out)} at a jump of V*), "
+        print(f"grid {n}{' + patch' if with_patch else ''}: {len(rows)}/{n_starts} smooth starts ({len(left_out)} at a jump of V*), "
               f"captured {int(cap.sum())}; capture time - V*: L1 {res['L1_smooth_pct']:.1f} %, "
               f"mean {res['mean_err_smooth_s']:+.2f} s, p95 |.| {res['p95_abs_err_smooth_s']:.2f}"
               f" s, max |.| {res['max_abs_err_smooth_s']:.2f} s; "
