@@ -123,8 +123,8 @@ class _Part:
     def cold(self) -> None:
         """The FMSL with the held nodes at z = 0 (absorbing)."""
         g, (h, fu, ja, ev, scale) = self.grid, self.tables
-        z, touched, pops, ok = K.fmsl(self.kind, g.n1, g.n2, g.lo1, g.lo2, g.dx, h, fu, ja, ev,
-                                      scale, self.discs, self.prm)
+        z, touched, pops, ok = K.fmsl(self.kind, np.zeros(0), g.n1, g.n2, g.lo1, g.lo2, g.dx, h,
+                                      fu, ja, ev, scale, self.discs, self.prm)
         if not ok:
             raise SolverError(f"fmsl did not converge on {g} ({pops} steps)")
         self.z, self.touched = z, touched
@@ -138,7 +138,8 @@ class _Part:
         touched = np.ones(nn, dtype=np.uint8)
         ok, evals, _ = K.band_sweeps(self.z, touched, touched.copy(), 0, g.n1 - 1, 0, g.n2 - 1,
                                      self.kind, g.n1, g.n2, g.lo1, g.lo2, g.dx, h, fu, ja, ev,
-                                     scale, self.discs, self.prm, ubest, -1)
+                                     scale, self.discs, self.prm, ubest, -1,
+                                     *K.feet_alloc(nn, ev.shape[1], 1))  # no foot tables: HJI
         if not ok:
             raise SolverError(f"band sweeps did not converge on {g}")
         self.touched = touched
