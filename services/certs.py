@@ -17,11 +17,10 @@ import datetime as dt
 import ipaddress
 import os
 import re
-import sys
 from pathlib import Path
 
 from ..common.errors import SwerveError
-from .usage import OneLineParser, UsageError, one_line
+from .usage import OneLineParser, UsageError, command_line, one_line
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,62}$")
 DAYS_MAX = 3650
@@ -227,7 +226,6 @@ def main(argv: list[str]) -> int:
 
 def dispatch(argv: list[str] | None) -> int | None:
     """`swerve certs ...` (services/cli's self-parsing subcommands); None for another command."""
-    argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] != "certs":
+    if (argv := command_line(argv, "certs")) is None:
         return None
     return one_line(lambda: main(argv[1:]))

@@ -19,12 +19,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import check_out, finite, interval, number, one_line
+from .usage import check_out, command_line, finite, interval, number, one_line
 
 NAME = "sensors"
 
@@ -110,8 +109,7 @@ def run(args) -> int:
 
 def dispatch(argv: list[str] | None) -> int | None:
     """Run `experiment sensors ...`; None when argv is some other command."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if len(argv) < 2 or argv[0] != "experiment" or argv[1] != NAME:
+    if (argv := command_line(argv, "experiment", NAME)) is None:
         return None
 
     def command() -> int:

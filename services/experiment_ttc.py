@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 from ..common.graph import PURSUIT
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, check_out, interval, number, one_line
+from .usage import UsageError, check_out, command_line, interval, number, one_line
 
 if TYPE_CHECKING:  # numpy is imported where used: `swerve --help` imports this module
     import numpy as np
@@ -118,8 +118,7 @@ def _build() -> argparse.ArgumentParser:
 
 def dispatch(argv: list[str] | None) -> int | None:
     """Run `experiment time-to-capture ...`; None when argv is some other command."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if len(argv) < 2 or argv[0] != "experiment" or argv[1] != NAME:
+    if (argv := command_line(argv, "experiment", NAME)) is None:
         return None
 
     def command() -> int:

@@ -10,11 +10,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, check_out, interval, number, one_line
+from .usage import UsageError, check_out, command_line, interval, number, one_line
 
 NAMES = ("static-game", "nash", "fuzzy")
 
@@ -238,8 +237,7 @@ def _fuzzy(args) -> int:
 
 def dispatch(argv: list[str] | None) -> int | None:
     """Run `experiment <one of NAMES> ...`; None when argv is some other command."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if len(argv) < 2 or argv[0] != "experiment" or argv[1] not in NAMES:
+    if (argv := command_line(argv, "experiment", NAMES)) is None:
         return None
 
     def command() -> int:

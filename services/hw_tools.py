@@ -6,11 +6,10 @@ naming it, exit 2, never a hang."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, interval, number, one_line
+from .usage import UsageError, command_line, interval, number, one_line
 
 COMMANDS = ("cricket-sim", "check-hw")
 
@@ -93,8 +92,7 @@ def _cricket_sim(a) -> int:
 
 def dispatch(argv: list[str] | None) -> int | None:
     """Run one of COMMANDS; None when argv is some other command."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] not in COMMANDS:
+    if (argv := command_line(argv, COMMANDS)) is None:
         return None
 
     def command() -> int:

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from .usage import OneLineParser as _Parser
-from .usage import UsageError, check_out, interval, number, one_line, out_file
+from .usage import UsageError, check_out, command_line, interval, number, one_line, out_file
 
 COMMANDS = ("record", "topics", "echo", "replay", "report", "foxglove")
 EXIT_INTERRUPTED = 130
@@ -260,8 +260,7 @@ def _command(a) -> int:
 
 def dispatch(argv: list[str] | None) -> int | None:
     """Run one of COMMANDS; None when argv is some other command."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] not in COMMANDS:
+    if (argv := command_line(argv, COMMANDS)) is None:
         return None
 
     def command() -> int:

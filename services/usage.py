@@ -55,6 +55,17 @@ def check_out(out: Path) -> None:
         raise UsageError(str(exc)) from None
 
 
+def command_line(argv: list[str] | None, *words) -> list[str] | None:
+    """The command line (sys.argv[1:] when None) when its first words are `words` -- each a
+    name or a tuple of names -- else None: how a self-parsing subcommand (services/cli's
+    dispatch chain) tells its own command line from another's."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if len(argv) < len(words) or any(a != w if isinstance(w, str) else a not in w
+                                     for a, w in zip(argv, words)):
+        return None
+    return argv
+
+
 def one_line(command: Callable[[], int]) -> int:
     """Run a subcommand: a SwerveError (a usage mistake, or a library check of the parameters
     before any work) is one line on stderr and exit 2; Ctrl-C is 130."""
