@@ -98,7 +98,8 @@ def _build() -> argparse.ArgumentParser:
     p.add_argument("--grid", type=_int(11, 401), default=int(_default("grid")),
                    help="nodes per axis of the partition grid")
     p.add_argument("--evader-grid", type=_int(11, 401), default=int(_default("evader_grid")),
-                   help="nodes per axis of V* (the evader, and the pursuer in case i)")
+                   help="nodes per axis of V* (the evader, and the pursuer in case i); "
+                        "refined near the capture disc (common/hj/nested.solve_hji_refined)")
     p.add_argument("--t-max", type=_positive, default=60.0,
                    help="game length bound (s): not captured by then counts as inf")
     p.add_argument("--update-latency", type=_latency, default="model",
@@ -230,9 +231,10 @@ def _atomic(path: Path, write) -> None:
 
 
 def _vstar_at(vf, x0: np.ndarray) -> np.ndarray:
+    """V*(x0) of the starts, from the level of the nested V* that answers there."""
     import numpy as np
 
-    return np.array([vf.grid.interpolate(vf.V, x) for x in x0])
+    return np.array([vf.value(x) for x in x0])
 
 
 def _interrupt(signum, frame) -> None:
@@ -284,7 +286,8 @@ def _run(args) -> int:
         vstar = _vstar_at(vf, x0)
         extra = {"l1_i_vs_vstar_pct": T.l1_pct(ttc["i"], vstar) if "i" in ttc else None,
                  "seed": p.seed, "version": VERSION, "workers": args.workers,
-                 "vhat_quantum": p.vhat_quantum, "grid": p.grid, "evader_grid": p.evader_grid}
+                 "vhat_quantum": p.vhat_quantum, "grid": p.grid, "evader_grid": p.evader_grid,
+                 "v_star": vf.as_dict()}
         games_s = time.perf_counter() - t_games[0]
         extra["games_per_s"] = len(ks) / games_s if games_s > 0 else None
         extra["setup_s"] = t_games[0] - t_start  # V*, latency model (cached after the first run)

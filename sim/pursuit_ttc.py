@@ -39,6 +39,7 @@ import numpy as np
 
 from ..common.errors import InvalidParameter
 from ..common.grid import Controls, Grid
+from ..common.hj.nested import NestedValue
 from ..common.hj.solvers import ValueFunction
 from ..common.integrate import rk4_hold
 from ..common.pursuit.estimator import SpeedEstimator
@@ -170,7 +171,7 @@ class Player:
     """Plays games of every case in one process; holds V*, P0, the true-ve partition and the
     partition memo (built once per worker)."""
 
-    def __init__(self, p: TTCParams, vf: ValueFunction) -> None:
+    def __init__(self, p: TTCParams, vf: ValueFunction | NestedValue) -> None:
         self.p, self.vf = p, vf
         self.game = p.game()
         self.grid = Grid(p.grid, p.bound)
@@ -265,15 +266,27 @@ class Batch:
 
         self.KB = KB
         self.player = pl = player
-        p, game, vf = pl.p, pl.game, pl.vf
-        g = vf.grid
+        p, game = pl.p, pl.game
+        vs = pl.vf if isinstance(pl.vf, NestedValue) else NestedValue((pl.vf,), 0.0, 0, 0.0)
+        levels = vs.levels
+        if any(v.lam != levels[0].lam for v in levels):
+            raise InvalidParameter("the levels of V* differ in their Kruzkov scale")
         dyn = game.dynamics(pl.controls)
         ev, scale = dyn.d_part(None, None)
         far = 1.0 / (game.vp - game.ve) if game.vp > game.ve else 0.0
-        # feedback._foot_z's arguments, once
-        self.foot = (vf.z, g.n1, g.n2, g.lo1, g.lo2, g.dx, float(g.bound), dyn.u_set,
-                     float(game.vp), float(game.r), np.ascontiguousarray(ev[0], dtype=np.float64),
-                     float(scale), disc_table(((0.0, 0.0, game.l, Kind.TARGET),)), float(vf.lam),
+        # feedback._foot_z's arguments, once: every level's z end to end, its grid, where it
+        # answers (NestedValue.pick_halves)
+        offs = np.cumsum([0] + [v.z.size for v in levels]).astype(np.int64)
+        self.foot = (np.ascontiguousarray(np.concatenate([v.z for v in levels])), offs,
+                     np.array([v.grid.n1 for v in levels], dtype=np.int64),
+                     np.array([v.grid.n2 for v in levels], dtype=np.int64),
+                     np.array([v.grid.lo1 for v in levels], dtype=np.float64),
+                     np.array([v.grid.lo2 for v in levels], dtype=np.float64),
+                     np.array([v.grid.dx for v in levels], dtype=np.float64),
+                     np.array(vs.pick_halves, dtype=np.float64), float(levels[0].grid.bound),
+                     dyn.u_set, float(game.vp), float(game.r),
+                     np.ascontiguousarray(ev[0], dtype=np.float64), float(scale),
+                     disc_table(((0.0, 0.0, game.l, Kind.TARGET),)), float(levels[0].lam),
                      K.EDGE_FARFIELD, far)
         # Chauffeur.held's f_E for the headings of D, computed as it computes them (numpy's sin)
         self.d_vals = [float(d) for d in pl.controls.d]
@@ -424,7 +437,7 @@ _PLAYER: Player | None = None
 _BATCH: Batch | None = None
 
 
-def _init_worker(p: TTCParams, vf: ValueFunction, on_start=None) -> None:
+def _init_worker(p: TTCParams, vf: ValueFunction | NestedValue, on_start=None) -> None:
     """Each worker's Player and Batch: built in the parent before the fork (shared), or here."""
     global _PLAYER, _BATCH
     if on_start is not None:
@@ -458,7 +471,7 @@ def chunk_size(games: int, workers: int) -> int:
     return max(1, min(50, math.ceil(games / (4 * max(1, workers)))))
 
 
-def run_games(p: TTCParams, vf: ValueFunction, games: int, cases: tuple[str, ...],
+def run_games(p: TTCParams, vf: ValueFunction | NestedValue, games: int, cases: tuple[str, ...],
               workers: int = 1, on_start=None, chunk: int | None = None,
               context: str | None = None):
     """Play games 0..games-1 in every case; yields (k, {case: ttc}) as they finish (any order;

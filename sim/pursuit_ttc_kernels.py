@@ -7,7 +7,9 @@ the same order, so a lane's trajectory is bit-for-bit the one sim/pursuit_ttc.Pl
 the services' functions -- tested there, tests/test_ttc.py):
 
 - `foot_z`: feedback._foot_z / _jacobian -- a(x, u) = f_P (Eq. 5.7), its central-difference
-  Jacobian, and the solver's one-step candidates kernels.candidates_at (called, not copied);
+  Jacobian, and the solver's one-step candidates kernels.candidates_at (called, not copied) on
+  the level of a nested V* that answers at x (`level_at`: NestedValue.pick on its
+  pick_halves);
 - `evader_pick`: feedback.evader_heading (Eq. 6.20): argmin_d max_u z, ties to the first d within
   1e-15, the escape fallback atan2(x1, x2) where V* is infinite around x;
 - `pursuer_pick`: feedback.pursuer_optimal_u (Eq. 5.3, case i): argmax_u min_d z;
@@ -54,6 +56,16 @@ def foot_z(x1, x2, z, n1, n2, lo1, lo2, dx, bound, u_set, vp, r, ev, ev_scale, d
 
 
 @nb.njit(cache=True, inline="always")
+def level_at(x1, x2, halves):
+    """NestedValue.pick's level at (x1, x2): the finest whose half holds max(|x1|, |x2|)."""
+    a = max(abs(x1), abs(x2))
+    for lv in range(halves.shape[0] - 1, 0, -1):
+        if a <= halves[lv]:
+            return lv
+    return 0
+
+
+@nb.njit(cache=True, inline="always")
 def evader_pick(cands):
     """Index of Eq. 6.20's heading in cands[u, d] (-1: V* infinite around x, flee)."""
     best_j = -1
@@ -90,16 +102,19 @@ def pursuer_pick(cands):
 
 
 @nb.njit(cache=True)
-def heads(x, alive, case, d_idx, d_flee, u, z, n1, n2, lo1, lo2, dx, bound, u_set, vp, r, ev,
-          ev_scale, discs, lam, edge, far):
+def heads(x, alive, case, d_idx, d_flee, u, zs, offs, n1s, n2s, lo1s, lo2s, dxs, halves, bound,
+          u_set, vp, r, ev, ev_scale, discs, lam, edge, far):
     """The evader's heading index (d_idx, -1 = flee along d_flee) of every alive lane, and the
     case-(i) pursuer's u from the same candidates (u[lane]; 0.0 where no u beats z = -1, as
-    pursuer_optimal_u's best_u = 0.0)."""
+    pursuer_optimal_u's best_u = 0.0). V*'s levels coarse to fine: level lv's z is
+    zs[offs[lv]:offs[lv + 1]] on the grid (n1s, n2s, lo1s, lo2s, dxs)[lv]; bound: the outermost
+    grid's (the Jacobian's step)."""
     for k in range(x.shape[0]):
         if not alive[k]:
             continue
-        c = foot_z(x[k, 0], x[k, 1], z, n1, n2, lo1, lo2, dx, bound, u_set, vp, r, ev, ev_scale,
-                   discs, lam, edge, far)
+        lv = level_at(x[k, 0], x[k, 1], halves)
+        c = foot_z(x[k, 0], x[k, 1], zs[offs[lv]:offs[lv + 1]], n1s[lv], n2s[lv], lo1s[lv],
+                   lo2s[lv], dxs[lv], bound, u_set, vp, r, ev, ev_scale, discs, lam, edge, far)
         j = evader_pick(c)
         d_idx[k] = j
         if j < 0:

@@ -16,26 +16,27 @@ def wait_until(cond, timeout: float = 2.0, period: float = 0.01) -> bool:
 JUMP_S = 1.0  # V* varying by more than this within 0.2 m of x0: a barrier start, left out
 
 
-def minimax_errors(game, controls, n: int, starts, t_max: float = 60.0, patch: bool = False,
+def minimax_errors(game, controls, n: int, starts, t_max: float = 60.0, refined: bool = False,
                    reference=None) -> tuple[list, list]:
     """Case (i) of Sec. 6.5.2 against V*: both players minimax on V* of grid n (feedback.
-    pursuer_optimal_u vs evader_heading), with patch=True on solvers.solve_hji_patch's finer V*
-    near the pursuer. V*(x0) is that of grid n, or of `reference` = (Grid, V) -- a converged
-    solution. Returns ([(capture time - V*(x0), V*(x0), x0)] for the smooth starts (V* does not
-    jump by more than JUMP_S within 0.2 m: where it does, V*(x0) is a value from one side of the
-    barrier), [x0 left out]). Not captured: time inf."""
+    pursuer_optimal_u vs evader_heading), with refined=True on nested.solve_hji_refined's (the
+    finer grid near the pursuer, coupled both ways). V*(x0) is that of grid n, or of
+    `reference` = (Grid, V) -- a converged solution. Returns ([(capture time - V*(x0), V*(x0),
+    x0)] for the smooth starts (V* does not jump by more than JUMP_S within 0.2 m: where it
+    does, V*(x0) is a value from one side of the barrier), [x0 left out]). Not captured: time
+    inf."""
     import numpy as np
 
     from swerve.common.grid import Grid
-    from swerve.common.hj.solvers import solve_hji, solve_hji_patch
+    from swerve.common.hj.nested import solve_hji_refined
+    from swerve.common.hj.solvers import solve_hji
     from swerve.common.pursuit.feedback import evader_heading, pursuer_optimal_u
     from swerve.sim.pursuit_sim import play
 
     grid = Grid(n, 10.0)
-    vf = solve_hji(game, grid, controls)
-    if patch:
-        vf = solve_hji_patch(game, vf, controls)
-    ref_grid, ref_V = (grid, vf.V) if reference is None else reference
+    vf = solve_hji_refined(game, grid, controls) if refined else solve_hji(game, grid, controls)
+    coarse = vf.coarse if refined else vf
+    ref_grid, ref_V = (grid, coarse.V) if reference is None else reference
     rows, left_out = [], []
     for x0 in starts:
         x0 = np.asarray(x0, dtype=float)

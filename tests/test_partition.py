@@ -206,23 +206,33 @@ def test_minimax_capture_times_agree_with_v_star_near_the_pursuer(game, controls
     assert np.abs(err).sum() / v.sum() <= MINIMAX_L1
 
 
-MINIMAX_PATCH_TOL_S = 1.0  # 10 plant periods, a third of a loop; measured max 0.54 s (36 starts)
-MINIMAX_PATCH_L1 = 0.06  # measured 4.1 % against grid 801 (bench_minimax.py 40 51 --patch)
+# Case (i)'s stated tolerance against the converged V* (issue 10 item 6): 7.5 plant periods, a
+# quarter of a lost loop (2 pi r / vp = 3.1 s). Measured: here (13 smooth starts of 16) max
+# 0.54 s, L1 3.6 % at grids 51 and 101 alike; over 36 smooth starts in [-3, 3]^2 against grid
+# 801's V* max 0.54 s, p95 0.47 s, L1 4.2 % (python tests/bench/bench_minimax.py 40 51 101
+# --refined); in the Fig. 6.5 batch (grid 101 refined) max 0.57 s over the 144 smooth starts
+# within |x0| <= 3. The capture time is read at the plant's 0.1 s ticks (+0.05 s on average).
+MINIMAX_REFINED_TOL_S = 0.75
+MINIMAX_REFINED_L1 = 0.06
 
 
 @pytest.mark.slow
-def test_minimax_capture_times_at_grid_51_with_the_patch_near_the_pursuer(game, controls):
-    """Issue 10 item 6 at the game's grid: both players minimax on grid 51's V* with the finer
-    V* near the pursuer (solvers.solve_hji_patch: dx 0.1 on |x|_inf <= 5, its rim held at grid
-    51's values) capture within MINIMAX_PATCH_TOL_S of the converged V*(x0) (grid 201's, 0.49 %
-    L1 from grid 801: README) from every smooth start in [-3, 3]^2, L1 <= MINIMAX_PATCH_L1.
-    Without the patch grid 51 is off by up to 26 s (L1 55 %): the barrier's end at the capture
-    disc, which dx = 0.4 does not resolve."""
-    g201 = Grid(201, 10.0)
-    rows, left_out = minimax_errors(game, controls, 51, _near_starts(game), patch=True,
-                                    reference=(g201, solve_hji(game, g201, controls).V))
+@pytest.mark.parametrize("n", [51, 101])
+def test_minimax_capture_times_with_the_refined_v_star_near_the_pursuer(game, controls, n):
+    """Issue 10 item 6 / Fig. 6.5 case (i) at the game's grids (51; 101 = evader_grid, the V*
+    of the batch, the evader service and the case-(i) pursuer: services/pursuit/value_cache):
+    both players minimax on nested.solve_hji_refined's V* (the grid, dx 0.1 on |x|_inf <= 5.2
+    and dx 0.05 on 3.6, coupled both ways) capture within MINIMAX_REFINED_TOL_S of the converged
+    V*(x0) (grid 801's, at its grid-101 nodes: tests/data/hji_reference.npz) from every smooth
+    start in [-3, 3]^2, L1 <= MINIMAX_REFINED_L1. On the grid alone they are off by up to 26 s
+    (grid 51, L1 55 %) and 17 s (grid 101, 45 %): the barrier's end at the capture disc, which
+    dx = 0.4 or 0.2 does not resolve."""
+    from pathlib import Path
+    data = np.load(Path(__file__).parent / "data" / "hji_reference.npz")
+    rows, left_out = minimax_errors(game, controls, n, _near_starts(game), refined=True,
+                                    reference=(Grid(101, 10.0), data["V101"]))
     assert len(rows) >= 12, left_out
     err = np.array([r[0] for r in rows])
     v = np.array([r[1] for r in rows])
-    assert np.all(np.abs(err) <= MINIMAX_PATCH_TOL_S), list(zip(err.round(2), v.round(2)))
-    assert np.abs(err).sum() <= MINIMAX_PATCH_L1 * v.sum()
+    assert np.all(np.abs(err) <= MINIMAX_REFINED_TOL_S), list(zip(err.round(2), v.round(2)))
+    assert np.abs(err).sum() <= MINIMAX_REFINED_L1 * v.sum()

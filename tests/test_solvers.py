@@ -126,31 +126,3 @@ def test_v_star_grid51_against_converged_reference(game):
 def test_hji_rejects_an_evader_as_fast_as_the_pursuer():
     with pytest.raises(InvalidParameter, match="vp > ve"):
         solve_hji(Game(1.0, 2.0), Grid(51, 10.0))
-
-
-def test_the_patch_near_the_target_is_closer_to_the_converged_v_star(game):
-    """solve_hji_patch (issue 10 item 6): the HJI on dx 0.1 over |x|_inf <= PATCH_HALF, its rim
-    held at grid 51's values (Kind.FIXED), against the grid-801 reference at the reference's
-    grid-101 nodes inside the patch: measured L1 1.39 % (max 1.79 s, at the barrier) against
-    4.36 % for grid 51 interpolated there (max 3.01 s); no node finite in one and not the
-    other. Fails if the rim's values are not held (they start at 0: the patch then reaches
-    only what it can capture within itself) or the patch is not solved."""
-    from swerve.common.hj.solvers import PATCH_HALF, solve_hji_patch
-    data = np.load(Path(__file__).parent / "data" / "hji_reference.npz")
-    ref, g101 = data["V101"], Grid(101, 10.0)
-    coarse = solve_hji(game, Grid(51, 10.0))
-    vf = solve_hji_patch(game, coarse)
-    assert vf.fine is not None and vf.fine_half == pytest.approx(PATCH_HALF)
-    assert np.array_equal(vf.V, coarse.V)  # the coarse grid itself is not changed
-    fg = vf.fine.grid
-    sel = np.abs(g101.axis) <= vf.fine_half + 1e-9
-    idx = np.rint((g101.axis[sel] - fg.lo1) / fg.dx).astype(int)
-    R, P = ref[np.ix_(sel, sel)], vf.fine.V[np.ix_(idx, idx)]
-    C = np.array([[coarse.grid.interpolate(coarse.V, (a, b)) for b in g101.axis[sel]]
-                  for a in g101.axis[sel]])
-    assert np.array_equal(np.isfinite(R), np.isfinite(P))
-    f = np.isfinite(R) & np.isfinite(C) & (R > 0)
-    l1 = np.abs(P[f] - R[f]).sum() / R[f].sum()
-    assert l1 <= 0.02 and l1 <= 0.5 * np.abs(C[f] - R[f]).sum() / R[f].sum(), l1
-    # a grid as fine as the patch is returned as it is
-    assert solve_hji_patch(game, coarse, dx=0.4) is coarse

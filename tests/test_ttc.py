@@ -195,17 +195,19 @@ CASE_I_TOL = 0.10  # relative, plus one period dT
 
 def test_case_i_agrees_with_v_star_at_a_few_starts(vf):
     """Case (i), both minimax on V*: the capture time is V*(x0) (Sec. 5.3) within 10 % + one
-    period, at starts in front of and beside the pursuer away from the barrier's jump (the
-    batch, and Player on two of them)."""
+    period, at starts in front of and beside the pursuer away from the barrier's jump, two of
+    them on the finer grid near the pursuer (the batch, and Player on three of them)."""
     p = _params()
-    starts = np.array([(0.0, 5.0), (4.0, 4.0), (-6.0, 2.0), (3.0, -6.0), (0.0, -8.0)])
+    starts = np.array([(0.0, 5.0), (4.0, 4.0), (-6.0, 2.0), (3.0, -6.0), (0.0, -8.0),
+                       (0.0, 2.0), (-2.0, 3.0)])
+    assert vf.pick(starts[-1]) is vf.fine and vf.pick(starts[2]) is vf.coarse
     player = T.Player(p, vf)
     got = T.Batch(player).play(range(len(starts)), ("i",), x0s=starts)
     for k, x0 in enumerate(starts):
-        v = vf.grid.interpolate(vf.V, x0)
+        v = vf.value(x0)
         t = got[k]["i"]
         assert math.isfinite(v) and abs(t - v) <= CASE_I_TOL * v + p.dT, (x0, t, v)
-    for k in (0, 3):
+    for k in (0, 3, 6):
         assert player.play(k, "i", x0=starts[k]) == got[k]["i"]
 
 

@@ -23,6 +23,18 @@ grid cold with its ring at z = 0 (absorbing: a lower bound), every later solve s
 previous iterate. Each grid's operator is monotone in z and a contraction (factor exp(-lam h) per
 step), so the coupled problem has one fixed point; from below the iterates rise to it. The rounds
 stop when no held datum moved by more than `tol` seconds in a round.
+
+Two starts (`start=`): "fine" (above, Ch. 4's) and "coarse" -- each grid solved cold in turn from
+the outermost in, its held inner nodes free and its ring at the grid outside: the outermost grid
+is then solve_hji's V* on it and the next the HJI on a finer patch held at its values (session
+5's solvers.solve_hji_patch); the rounds then couple them both ways. Ch. 6's V* near the pursuer
+(`solve_hji_refined`) uses "coarse": where V* is finite almost everywhere the outer solution is
+a close start, and no state starts as "escape".
+
+Every grid's first solve is the FMSL (kernels.fmsl, held nodes FIXED at their data); a later
+solve sweeps from the previous iterate with only the free neighbours of held nodes that changed
+dirty (kernels.band_sweeps re-marks the neighbours of every node it changes, so the result is
+the fixed point of the full sweep to the same eps).
 """
 
 from __future__ import annotations
@@ -38,13 +50,14 @@ from ..grid import Controls, Grid
 from . import kernels as K
 from .settings import Edge, Kind, Mode, SolverSettings
 from .solvers import (LAM_SCALE, REACH_FACTOR, GameParams, ValueFunction, _chauffeur, _tables,
-                      _z_to_v, default_horizon, disc_table, target_mask)
+                      _z_to_v, default_horizon, disc_table, solve_hji, target_mask)
 
 # coarse nodes this far inside the fine box's edge take the fine values: the fine ring's data
 # then come from free coarse nodes at least `overlap` away from the held ones
 DEFAULT_OVERLAP = 0.5
 DEFAULT_TOL = 1e-3  # s: the held data of both grids moved less than this in the last round
 MAX_ROUNDS = 60
+STARTS = ("fine", "coarse")
 
 
 @dataclass(frozen=True)
@@ -59,6 +72,7 @@ class NestedValue:
     seconds: float
     history: tuple = field(default=(), repr=False)  # per round: (largest change of any held
     #                                                 data in seconds, seconds of the round)
+    start: str = "fine"  # solve_hji_nested's start
 
     @property
     def coarse(self) -> ValueFunction:
@@ -68,11 +82,20 @@ class NestedValue:
     def fine(self) -> ValueFunction:
         return self.levels[-1]
 
+    @property
+    def pick_halves(self) -> tuple:
+        """|x|_inf up to which each level answers (`pick`), levels coarse to fine: inf for the
+        outermost, bound - 2 dx for the others (its ring and the cell inside it excluded, so
+        the solver's one-cell look-ahead from x reads its free or held nodes). The batch's
+        kernels (sim/pursuit_ttc_kernels.heads) take these."""
+        return (math.inf,) + tuple(vf.grid.bound - 2.0 * vf.grid.dx for vf in self.levels[1:])
+
     def pick(self, x) -> ValueFunction:
         a = max(abs(float(x[0])), abs(float(x[1])))
-        for vf in reversed(self.levels[1:]):
-            if a <= vf.grid.bound - 2.0 * vf.grid.dx:
-                return vf
+        halves = self.pick_halves
+        for k in range(len(self.levels) - 1, 0, -1):
+            if a <= halves[k]:
+                return self.levels[k]
         return self.levels[0]
 
     def value(self, x) -> float:
@@ -87,7 +110,12 @@ class NestedValue:
     def as_dict(self) -> dict:
         return {"levels": [dict(vf.grid.as_dict(), dx=vf.grid.dx) for vf in self.levels],
                 "overlap": self.overlap, "rounds": self.rounds,
-                "seconds": round(self.seconds, 1)}
+                "seconds": round(self.seconds, 1), "start": self.start}
+
+
+def value_at(vstar, x) -> ValueFunction:
+    """The ValueFunction that answers at x: a NestedValue's `pick`, a plain one itself."""
+    return vstar.pick(x) if isinstance(vstar, NestedValue) else vstar
 
 
 def _interp(z: np.ndarray, g: Grid, p1: np.ndarray, p2: np.ndarray, lam: float) -> np.ndarray:
@@ -96,7 +124,7 @@ def _interp(z: np.ndarray, g: Grid, p1: np.ndarray, p2: np.ndarray, lam: float) 
 
 
 class _Part:
-    """One grid of the pair: its tables, node kinds (TARGET disc, held nodes as AVOID) and z."""
+    """One grid of the chain: its tables, node kinds (TARGET disc, held nodes FIXED) and z."""
 
     def __init__(self, game: GameParams, grid: Grid, controls: Controls, held: np.ndarray,
                  settings: SolverSettings):
@@ -107,7 +135,8 @@ class _Part:
         target = target_mask(game, grid).reshape(-1)
         self.held = held.reshape(-1) & ~target
         kind = np.where(target, Kind.TARGET, Kind.FREE).astype(np.int8)
-        kind[self.held] = Kind.AVOID
+        self.kind_free = np.ascontiguousarray(kind.copy())  # held nodes free: a plain solve
+        kind[self.held] = Kind.FIXED
         self.kind = np.ascontiguousarray(kind)
         self.discs = disc_table(((0.0, 0.0, game.l, Kind.TARGET),))
         far = 1.0 / (game.vp - game.ve)
@@ -118,25 +147,48 @@ class _Part:
         self.x1, self.x2 = x1.reshape(-1), x2.reshape(-1)
         self.z = np.where(target, 1.0, 0.0)
         self.touched = np.zeros(self.z.size, dtype=np.uint8)
+        self.changed = np.zeros(self.z.size, dtype=bool)  # held data set since the last solve
+        self.solved = False
         self.evals = 0
 
-    def cold(self) -> None:
-        """The FMSL with the held nodes at z = 0 (absorbing)."""
+    def cold(self, held_free: bool = False) -> None:
+        """The FMSL with the held nodes FIXED at their current data (z = 0 at first:
+        absorbing), or free (held_free: the plain HJI on this grid, its ring still held)."""
         g, (h, fu, ja, ev, scale) = self.grid, self.tables
-        z, touched, pops, ok = K.fmsl(self.kind, np.zeros(0), g.n1, g.n2, g.lo1, g.lo2, g.dx, h,
-                                      fu, ja, ev, scale, self.discs, self.prm)
+        kind = self.kind
+        if held_free:
+            kind = self.kind_free.copy()
+            kind[self.held & _ring(g)] = Kind.FIXED
+        z, touched, pops, ok = K.fmsl(kind, np.where(kind == Kind.FIXED, self.z, 0.0), g.n1,
+                                      g.n2, g.lo1, g.lo2, g.dx, h, fu, ja, ev, scale,
+                                      self.discs, self.prm)
         if not ok:
             raise SolverError(f"fmsl did not converge on {g} ({pops} steps)")
         self.z, self.touched = z, touched
+        self.solved = True
         self.evals += int(pops)
 
     def sweep(self) -> None:
-        """Gauss-Seidel sweeps from the current z (a lower bound) with the held data as set."""
+        """Gauss-Seidel sweeps from the current z with the held data as set: the free
+        neighbours of the held nodes changed since the last solve start dirty (the first solve
+        is the FMSL)."""
+        if not self.solved:
+            self.cold()
+            return
         g, (h, fu, ja, ev, scale) = self.grid, self.tables
         nn = self.z.size
         ubest = np.full(nn, fu.shape[1] // 2, dtype=np.int64)
         touched = np.ones(nn, dtype=np.uint8)
-        ok, evals, _ = K.band_sweeps(self.z, touched, touched.copy(), 0, g.n1 - 1, 0, g.n2 - 1,
+        ch = self.changed.reshape(g.n1, g.n2)
+        near = ch.copy()
+        near[1:, :] |= ch[:-1, :]
+        near[:-1, :] |= ch[1:, :]
+        near[:, 1:] |= near[:, :-1].copy()
+        near[:, :-1] |= near[:, 1:].copy()
+        dirty = np.ascontiguousarray((near.reshape(-1) & (self.kind == Kind.FREE))
+                                     .astype(np.uint8))
+        self.changed[:] = False
+        ok, evals, _ = K.band_sweeps(self.z, touched, dirty, 0, g.n1 - 1, 0, g.n2 - 1,
                                      self.kind, g.n1, g.n2, g.lo1, g.lo2, g.dx, h, fu, ja, ev,
                                      scale, self.discs, self.prm, ubest, -1,
                                      *K.feet_alloc(nn, ev.shape[1], 1))  # no foot tables: HJI
@@ -148,13 +200,15 @@ class _Part:
     def set_held(self, values: np.ndarray, which: np.ndarray) -> float:
         """Hold the nodes `which` (a subset of the held ones) at `values` (z); returns the
         largest change in seconds."""
-        old = self.z[which]
+        idx = np.flatnonzero(which)
+        old = self.z[idx]
         lam = self.settings.lam
         with np.errstate(divide="ignore", invalid="ignore"):
             dv = np.abs(np.log(np.maximum(values, 1e-300)) - np.log(np.maximum(old, 1e-300)))
         both_zero = (values <= 0) & (old <= 0)
         dv[both_zero] = 0.0
-        self.z[which] = values
+        self.changed[idx[values != old]] = True
+        self.z[idx] = values
         return float(dv.max() / lam) if dv.size else 0.0
 
     def value_function(self, seconds: float, method: str) -> ValueFunction:
@@ -168,11 +222,13 @@ class _Part:
 def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
                      overlap: float = DEFAULT_OVERLAP, tol: float = DEFAULT_TOL,
                      max_rounds: int = MAX_ROUNDS, eps: float | None = None,
-                     reach: float = REACH_FACTOR, on_round=None) -> NestedValue:
+                     reach: float = REACH_FACTOR, on_round=None,
+                     start: str = "fine") -> NestedValue:
     """V* (solve_hji's problem: same operator, lam, horizon and controls) on the nested square
     grids `grids` (coarse to fine, each inside the one before), coupled by Schwarz rounds
     (module docstring). on_round(k, dv) after each round (dv: the largest change of held data,
-    seconds).
+    seconds). start: "fine" (round 1 from the finest grid, its ring absorbing) or "coarse"
+    (each grid cold from the outermost in, its ring at the grid outside; module docstring).
 
     reach: nodes are propagated while V < reach * horizon (solve_hji: REACH_FACTOR = 10); values
     beyond are cut to z = 0. Round 1 solves the finest grid with its ring absorbing, so states
@@ -196,6 +252,8 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
             raise InvalidParameter(
                 f"grid {inner} must lie inside {outer}, hold its nodes {overlap} inside its "
                 "edge and be no coarser")
+    if start not in STARTS:
+        raise InvalidParameter(f"start must be one of {', '.join(STARTS)}, got {start!r}")
     horizon = default_horizon(game, grids[0])
     if not reach >= 1.0:
         raise InvalidParameter(f"reach must be >= 1 horizon, got {reach!r}")
@@ -212,8 +270,15 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
         parts.append(_Part(game, g, controls, held, settings))
     t0 = time.perf_counter()
     history = []
-    parts[-1].cold()
     lam = settings.lam
+    if start == "fine":
+        parts[-1].cold()
+    else:
+        for k, f in enumerate(parts):
+            if k > 0:
+                c, ring = parts[k - 1], _ring(grids[k])
+                f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam), ring)
+            f.cold(held_free=True)
     rounds = 0
     for rounds in range(1, max_rounds + 1):
         tr = time.perf_counter()
@@ -240,10 +305,55 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
                           f"after {max_rounds} rounds")
     seconds = time.perf_counter() - t0
     return NestedValue(tuple(p.value_function(seconds, "fmsl-nested") for p in parts), overlap,
-                       rounds, seconds, tuple(history))
+                       rounds, seconds, tuple(history), start)
 
 
 def _ring(g: Grid) -> np.ndarray:
     r = np.zeros((g.n1, g.n2), dtype=bool)
     r[0, :] = r[-1, :] = r[:, 0] = r[:, -1] = True
     return r.reshape(-1)
+
+
+# Ch. 6's V* near the pursuer (issue 10 item 6): grid 51 (dx 0.4 against l = 0.75) or 101 does
+# not resolve the end of the barrier at the capture disc, where V* jumps by 2-4 s within a cell,
+# and the minimax players on it misplay there (the evader slips past the disc: a lost loop of
+# 2 pi r / vp each time; or it walks into capture early; README, minimax). REFINE_LEVELS:
+# (half, dx) of each finer grid, coarse to fine -- it answers up to |x|_inf <= half. dx 0.1
+# (grid 201's spacing) out to 5: the games from [-3, 3]^2 loop out to |x| ~ 5 before capture
+# (session 5's one-way patch, grid 51's players against grid 801's V*: L1 9.6 % over |x| <= 3,
+# max 2.7 s; 4.1 % over 5 and 7 alike, max 0.54 s). dx 0.05 out to 3.5: at dx 0.1 (as at grid
+# 201) the evader still walks into capture 2-2.5 s early from starts behind the pursuer at
+# |x| 2.5-3 (7 of the Fig. 6.5 batch's 144 smooth starts within |x0| <= 3 off by more than
+# 0.75 s, max 5.1 s); with this level none (max 0.57 s), as on grid 401; out to 4.2 no better.
+REFINE_LEVELS = ((5.0, 0.1), (3.5, 0.05))
+
+
+def refined_grids(grid: Grid, levels=REFINE_LEVELS) -> tuple:
+    """(grid, the square grids of `levels` finer than it): a level (half, dx) has spacing dx
+    and bound half + 2 dx, so that `pick` uses it up to |x|_inf <= half
+    (NestedValue.pick_halves); levels no finer than the grid before them are dropped."""
+    out = [grid]
+    for half, dx in levels:
+        if not (math.isfinite(half) and half > 0 and math.isfinite(dx) and dx > 0):
+            raise InvalidParameter(
+                f"a refinement needs half > 0 and dx > 0, got {half!r}, {dx!r}")
+        if out[-1].dx <= dx:
+            continue
+        bound = math.ceil(half / dx - 1e-9) * dx + 2.0 * dx
+        if bound + DEFAULT_OVERLAP >= out[-1].bound:
+            raise InvalidParameter(f"the refined box (|x| <= {bound:g}) must lie inside {out[-1]}")
+        out.append(Grid(int(round(2.0 * bound / dx)) + 1, bound))
+    return tuple(out)
+
+
+def solve_hji_refined(game: GameParams, grid: Grid, controls: Controls = Controls(),
+                      levels=REFINE_LEVELS) -> NestedValue:
+    """Ch. 6's V* (the evader's Eq. 6.20, case (i)'s pursuer of Eq. 5.3): solve_hji on `grid`
+    and the same HJI on the finer grids of `levels` (refined_grids) near the capture disc,
+    coupled both ways (solve_hji_nested, start "coarse"); `grid` alone (one level) when it is as
+    fine as they are."""
+    grids = refined_grids(grid, levels)
+    if len(grids) == 1:
+        vf = solve_hji(game, grid, controls)
+        return NestedValue((vf,), 0.0, 0, vf.seconds, start="coarse")
+    return solve_hji_nested(game, grids, controls, start="coarse")

@@ -37,7 +37,7 @@ class Kind(IntEnum):
     FREE = 0
     TARGET = 1  # z = 1 (V = 0)
     AVOID = 2  # z = 0 (V = inf), absorbing
-    FIXED = 3  # z given and kept (the coarse value on the ring of a refined patch, solvers.solve_hji_patch)
+    FIXED = 3  # z given and kept (held data of a nested grid, common/hj/nested)
 
 
 @dataclass(frozen=True)

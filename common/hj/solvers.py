@@ -21,7 +21,6 @@ it has left the partition (it is not trapped in it).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -67,10 +66,6 @@ class ValueFunction:
     touched: np.ndarray | None = field(default=None, repr=False)
     warm: bool = False  # solved from a given start (fmsl_from) rather than cold
     falls: int = 0  # warm: values that fell below the start on the way (kernels.fmsl_from)
-    # a finer V* near the target (solve_hji_patch), used by the feedback laws where
-    # |x|_inf <= fine_half; None: this grid everywhere
-    fine: "ValueFunction | None" = field(default=None, repr=False)
-    fine_half: float = 0.0
 
     @property
     def finite(self) -> np.ndarray:
@@ -356,51 +351,3 @@ def solve_hjb(game: GameParams, grid: Grid, target: np.ndarray, u_node: np.ndarr
                               eps, max_sweeps)
     return solve(_chauffeur(game, controls, headings, pursuer_moves), grid, kind, settings,
                  u_node, start=start, u_tables=u_tables)
-
-
-# The patch of solve_hji_patch: V* at grid 51 (dx = 0.4 against l = 0.75) or 101 does not
-# resolve the end of the barrier at the capture disc, where V* jumps by 2-4 s within a cell, and
-# the minimax players on it misplay there (the evader slips past the disc, a lost loop of
-# 2 pi r / vp each time: README, minimax). PATCH_DX is grid 201's spacing on [-10, 10]^2, at
-# which the players capture within 0.5 s of V* (tests/test_partition.py). PATCH_HALF: the games
-# from [-3, 3]^2 loop out to |x| ~ 5 before capture; grid 51's minimax players against V* of
-# grid 801 (tests/bench/bench_minimax.py 40 51 --patch): L1 9.6 % with the patch over |x| <= 3
-# (max 2.7 s), 4.1 % over |x| <= 5 and 7 alike (max 0.54 s); dx 0.05 over |x| <= 3 gave 8.8 %.
-# PATCH_RING cells of fixed coarse values close it, so every foot point of a patch node lies
-# inside it (a step is at most one cell).
-PATCH_HALF = 5.0
-PATCH_DX = 0.1
-PATCH_RING = 2
-
-
-def solve_hji_patch(game: GameParams, coarse: ValueFunction, controls: Controls = Controls(),
-                    half: float = PATCH_HALF, dx: float = PATCH_DX) -> ValueFunction:
-    """`coarse` with a finer V* near the capture disc: the same HJI (Eq. 5.4, upper form, the
-    same Kruzkov scale and horizon) on the grid of spacing dx over |x|_inf <= half +
-    PATCH_RING dx, its outer PATCH_RING rings held at the coarse z (Kind.FIXED: the boundary
-    data, interpolated as the kernels interpolate), the capture disc exact. The feedback laws
-    (feedback._foot_z) read the patch where |x|_inf <= half and the coarse grid elsewhere;
-    where the patch is used the result is coarse.fine. A coarse grid as fine as the patch or
-    finer is returned unchanged."""
-    cg = coarse.grid
-    if not (math.isfinite(half) and half > 0 and math.isfinite(dx) and dx > 0):
-        raise InvalidParameter(f"the patch needs half > 0 and dx > 0, got {half!r}, {dx!r}")
-    if cg.dx <= dx or not isinstance(cg, Grid):
-        return coarse
-    bound = math.ceil(half / dx - 1e-9) * dx + PATCH_RING * dx
-    if bound + dx >= cg.bound:
-        raise InvalidParameter(f"the patch (|x| <= {bound:g}) must lie inside the grid's box")
-    n = int(round(2.0 * bound / dx)) + 1
-    fine_grid = Grid(n, bound)
-    X1, X2 = fine_grid.mesh()
-    ring = np.maximum(np.abs(X1), np.abs(X2)) > bound - PATCH_RING * dx + 1e-9
-    far_slope = 1.0 / (game.vp - game.ve)
-    z_ring = K.interp_z_many(coarse.z, cg.n1, cg.n2, cg.lo1, cg.lo2, cg.dx, X1, X2,
-                             K.EDGE_FARFIELD, coarse.lam, far_slope)
-    kind = np.where(target_mask(game, fine_grid), Kind.TARGET, Kind.FREE).astype(np.int8)
-    kind[ring & (kind == Kind.FREE)] = Kind.FIXED
-    settings = SolverSettings(Mode.HJI, Edge.FARFIELD, coarse.horizon, LAM_SCALE, REACH_FACTOR,
-                              far_slope, "fmsl")
-    fine = solve(_chauffeur(game, controls), fine_grid, kind, settings,
-                 discs=((0.0, 0.0, game.l, Kind.TARGET),), fixed=np.where(ring, z_ring, 0.0))
-    return dataclasses.replace(coarse, fine=fine, fine_half=bound - PATCH_RING * dx)

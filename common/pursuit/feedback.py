@@ -13,6 +13,7 @@ import numpy as np
 
 from ..grid import Controls
 from ..hj import kernels as K
+from ..hj.nested import NestedValue, value_at
 from ..hj.settings import Kind
 from ..hj.solvers import ValueFunction, disc_table
 from .game import Game
@@ -28,15 +29,16 @@ def switched_u(x: np.ndarray, partition: Partition, game: Game, controls: Contro
     return apply_law(partition.laws[k - 1], x, controls.u, game.vp, game.r, partition.lookahead)
 
 
-def _foot_z(x: np.ndarray, vf: ValueFunction, game: Game, controls: Controls) -> np.ndarray:
+def _foot_z(x: np.ndarray, vstar: ValueFunction | NestedValue, game: Game,
+            controls: Controls) -> np.ndarray:
     """z = exp(-lam V*) one step ahead for every (u, d), shape (n_u, n_d): the solver's own
     candidates (kernels.candidates_at: its step, second-order foot, exact capture disc and
-    far-field edge), so the laws play the operator V* is the fixed point of -- on vf.fine
-    (solvers.solve_hji_patch) where x lies in it, with its step of one fine cell."""
+    far-field edge), so the laws play the operator V* is the fixed point of -- on the grid of
+    a nested V* that answers at x (NestedValue.pick: the finer V* near the capture disc,
+    nested.solve_hji_refined), with its step of one cell of that grid."""
     dyn = game.dynamics(controls)
-    bound = vf.grid.bound
-    if vf.fine is not None and max(abs(float(x[0])), abs(float(x[1]))) <= vf.fine_half:
-        vf = vf.fine  # the finer V* near the capture disc (solvers.solve_hji_patch)
+    bound = (vstar.coarse if isinstance(vstar, NestedValue) else vstar).grid.bound
+    vf = value_at(vstar, x)
     g = vf.grid
     x1 = np.array([[float(x[0])]])
     x2 = np.array([[float(x[1])]])
@@ -66,7 +68,8 @@ def _jacobian(dyn, x1: np.ndarray, x2: np.ndarray, u: np.ndarray, bound: float) 
     return ja
 
 
-def evader_heading(x: np.ndarray, vf: ValueFunction, game: Game, controls: Controls) -> float:
+def evader_heading(x: np.ndarray, vf: ValueFunction | NestedValue, game: Game,
+                   controls: Controls) -> float:
     """The evader's worst-case heading from V* (Eq. 6.20): maximise the time to capture assuming
     the pursuer answers with its best u."""
     worst = _foot_z(x, vf, game, controls).max(axis=0)  # the pursuer maximises z
@@ -80,7 +83,8 @@ def evader_heading(x: np.ndarray, vf: ValueFunction, game: Game, controls: Contr
     return best_d
 
 
-def pursuer_optimal_u(x: np.ndarray, vf: ValueFunction, game: Game, controls: Controls) -> float:
+def pursuer_optimal_u(x: np.ndarray, vf: ValueFunction | NestedValue, game: Game,
+                      controls: Controls) -> float:
     """Case (i) of Sec. 6.5.2: the pursuer's u from V* (Eq. 5.3), min_u max_d in SL form."""
     worst = _foot_z(x, vf, game, controls).min(axis=1)  # the evader minimises z
     best_u, best_z = 0.0, -1.0

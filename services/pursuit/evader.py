@@ -1,5 +1,6 @@
-"""The evader (Sec. 6.3.3): V* by FMSL at start (cached on disk by its parameters), then the
-worst-case heading of Eq. 6.20 from each true state."""
+"""The evader (Sec. 6.3.3): V* by FMSL at start, refined near the capture disc (value_cache;
+cached on disk by its parameters), then the worst-case heading of Eq. 6.20 from each true
+state."""
 
 from __future__ import annotations
 

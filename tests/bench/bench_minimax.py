@@ -1,8 +1,8 @@
 """Case (i) of Sec. 6.5.2 / Fig. 6.5a (issue 10 item 6): perfect information, both players
 minimax on V* (feedback.pursuer_optimal_u, Eq. 5.3, against the evader's Eq. 6.20 heading),
 from uniform random starts in [-R, R]^2 outside the capture disc; vp=2, ve=1, r=1, l=0.75 on
-[-10, 10]^2, dT = 0.1 s, t_max = 60 s. Each grid is played on its own V* and, with --patch,
-also on solvers.solve_hji_patch's finer V* near the pursuer.
+[-10, 10]^2, dT = 0.1 s, t_max = 60 s. Each grid is played on its own V* and, with --refined,
+also on nested.solve_hji_refined's (the grid with a finer one near the pursuer, both ways).
 
 Reports, against V*(x0) -- the converged V* of grid 801 (tests/bench/out/hji_reference_801.npy,
 written by bench_hji_convergence.py) when it exists, else the grid's own: L1 % = 100
@@ -10,7 +10,7 @@ sum|t - V*| / sum V* over the smooth starts (V* does not jump by more than 1 s w
 x0: at a jump V*(x0) interpolates across the barrier, tests/helpers.minimax_errors), the largest
 |t - V*| of those, and the starts left out.
 
-    python tests/bench/bench_minimax.py [N_STARTS] [GRID ...] [--half R] [--patch] [--own]
+    python tests/bench/bench_minimax.py [N_STARTS] [GRID ...] [--half R] [--refined] [--own]
     (defaults 40, 51, 3; --own: against each grid's own V*)
 
 Writes tests/bench/out/minimax.json.
@@ -43,9 +43,9 @@ def main() -> int:
         k = args.index("--half")
         half = float(args[k + 1])
         del args[k:k + 2]
-    patch = "--patch" in args
+    refined = "--refined" in args
     own = "--own" in args
-    args = [a for a in args if a not in ("--patch", "--own")]
+    args = [a for a in args if a not in ("--refined", "--own")]
     n_starts = int(args[0]) if args else 40
     grids = [int(a) for a in args[1:]] or [51]
     game, controls = Game(), Controls()
@@ -61,14 +61,14 @@ def main() -> int:
         reference, ref_name = (Grid(V.shape[0], 10.0), V), f"grid {V.shape[0]}"
     print(f"V*(x0) from {ref_name}", flush=True)
     out = []
-    for n, with_patch in [(n, p) for n in grids for p in ((False, True) if patch else (False,))]:
+    for n, fine in [(n, p) for n in grids for p in ((False, True) if refined else (False,))]:
         t0 = time.perf_counter()
-        rows, left_out = minimax_errors(game, controls, n, starts, patch=with_patch,
+        rows, left_out = minimax_errors(game, controls, n, starts, refined=fine,
                                         reference=reference)
         err = np.array([r[0] for r in rows])
         v = np.array([r[1] for r in rows])
         cap = np.isfinite(err)
-        res = {"grid": n, "patch": with_patch, "reference": ref_name, "starts": n_starts,
+        res = {"grid": n, "refined": fine, "reference": ref_name, "starts": n_starts,
                "box_half_width": half,
                "smooth_starts": len(rows), "left_out_at_a_jump": left_out,
                "not_captured": [r[2] for r in rows if not math.isfinite(r[0])],
@@ -80,7 +80,7 @@ def main() -> int:
                                           if abs(r[0]) > 0.5],
                "wall_s": time.perf_counter() - t0}
         out.append(res)
-        print(f"grid {n}{' + patch' if with_patch else ''}: {len(rows)}/{n_starts} smooth starts ({len(left_out)} at a jump of V*), "
+        print(f"grid {n}{' refined' if fine else ''}: {len(rows)}/{n_starts} smooth starts ({len(left_out)} at a jump of V*), "
               f"captured {int(cap.sum())}; capture time - V*: L1 {res['L1_smooth_pct']:.1f} %, "
               f"mean {res['mean_err_smooth_s']:+.2f} s, p95 |.| {res['p95_abs_err_smooth_s']:.2f}"
               f" s, max |.| {res['max_abs_err_smooth_s']:.2f} s; "
