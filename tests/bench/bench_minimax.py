@@ -12,6 +12,8 @@ x0: at a jump V*(x0) interpolates across the barrier, tests/helpers.minimax_erro
 
     python tests/bench/bench_minimax.py [N_STARTS] [GRID ...] [--half R] [--refined] [--own]
     (defaults 40, 51, 3; --own: against each grid's own V*)
+    python tests/bench/bench_minimax.py --ttc DIR/ttc.npz   (case (i) of a Fig. 6.5 run against
+    the reference: all starts, those within |x0| <= R and their smooth ones)
 
 Writes tests/bench/out/minimax.json.
 """
@@ -27,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parents[1]))
-from helpers import minimax_errors  # noqa: E402
+from helpers import JUMP_S, minimax_errors  # noqa: E402
 
 from swerve.common.grid import Controls, Grid  # noqa: E402
 from swerve.common.pursuit.game import Game  # noqa: E402
@@ -43,6 +45,8 @@ def main() -> int:
         k = args.index("--half")
         half = float(args[k + 1])
         del args[k:k + 2]
+    if "--ttc" in args:
+        return ttc_case_i(Path(args[args.index("--ttc") + 1]), half)
     refined = "--refined" in args
     own = "--own" in args
     args = [a for a in args if a not in ("--refined", "--own")]
@@ -87,6 +91,34 @@ def main() -> int:
               f"{len(res['off_by_more_than_0.5_s'])} off by > 0.5 s", flush=True)
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "minimax.json").write_text(json.dumps(out, indent=1))
+    return 0
+
+
+def ttc_case_i(path: Path, half: float) -> int:
+    """Case (i)'s capture times of a `swerve experiment time-to-capture` run against V*(x0) of
+    the grid-801 reference; smooth = V* not jumping by more than JUMP_S within 0.2 m."""
+    V = np.load(REF_FILE)
+    g = Grid(V.shape[0], 10.0)
+    d = np.load(path)
+    x0, t = d["x0"], d["ttc_i"]
+    steps = ((0.2, 0.0), (-0.2, 0.0), (0.0, 0.2), (0.0, -0.2), (0.0, 0.0))
+    around = np.array([[g.interpolate(V, x + np.array(e)) for e in steps] for x in x0])
+    v = around[:, -1]
+    smooth = around.max(axis=1) - around.min(axis=1) <= JUMP_S
+    near = np.hypot(x0[:, 0], x0[:, 1]) <= half
+    out = {"file": str(path), "reference": f"grid {V.shape[0]}", "near_radius": half}
+    for name, sel in (("all", np.ones(len(t), dtype=bool)), ("near", near),
+                      ("near_smooth", near & smooth)):
+        m = sel & np.isfinite(t)
+        e = t[m] - v[m]
+        out[name] = {"starts": int(sel.sum()), "captured": int(m.sum()),
+                     "L1_pct": float(100 * np.abs(e).sum() / v[m].sum()),
+                     "mean_err_s": float(e.mean()), "max_abs_err_s": float(np.abs(e).max())}
+        print(f"case (i) {name}: {int(sel.sum())} starts, captured {int(m.sum())}; t - V*: L1 "
+              f"{out[name]['L1_pct']:.2f} %, mean {e.mean():+.3f} s, max |.| "
+              f"{np.abs(e).max():.2f} s", flush=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "minimax_ttc.json").write_text(json.dumps(out, indent=1))
     return 0
 
 
