@@ -76,7 +76,8 @@ def _vstar_grid(text: str):
 _NUMERIC_CHOICES = {"dt": float, "substeps": int, "target": float}
 _CHOICE_HELP = ("fp_speed=v_top|speed|node|none, tp_at/tn_at/rs_at=next|now, "
                 "throttle_sound=true|false, transition=multilinear|nearest|point, "
-                "state=continuous|lattice, tie=coast|throttle|lp, dt=S, substeps=N, target=D")
+                "state=continuous|lattice, tie=coast|throttle|lp, lp_roles=text|swapped, dt=S, "
+                "substeps=N, target=D")
 
 
 def _choice(text: str) -> tuple:

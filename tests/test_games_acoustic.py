@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from swerve.common.errors import InvalidParameter
-from swerve.common.games.acoustic import (AcousticParams, Vehicle, effective_distance, evolve,
-                                          game_over, initial_states, nash_step,
-                                          p_false_positive,
+from swerve.common.games.acoustic import (AcousticParams, Vehicle, coast_requirement,
+                                          cost_terms, effective_distance, evolve, game_over,
+                                          initial_states, nash_step, p_false_positive,
                                           p_true_positive, play, sense_radius, spread,
-                                          value_matrix)
+                                          throttle_gain, value_matrix, w3_to_throttle)
 from swerve.common.games.matrix import saddle
 from swerve.sim.games.acoustic import regimes, rng_for, run_alphas, sweep_values
 
@@ -239,3 +239,81 @@ def test_with_its_next_speed_in_p_fp_the_pursuer_coasts_at_the_start(fp):
         assert pstar.tolist() == [1.0, 0.0]
     p = AcousticParams(alpha_e=0.36, fp_speed="node")
     assert p_false_positive(initial_states(p)[0][2], p) == 1.0
+
+
+# ---------------------------------------------------------------- session 6: what the seed needs
+
+
+def test_throttle_gain_is_the_value_matrix_difference_term_by_term():
+    p = AcousticParams(alpha_e=2.12)
+    yp, ye = np.array([0, 0, 0.9, 0]), np.array([0, 7.5, 0.6, 0])
+    T = cost_terms(yp, ye, p)
+    assert T.shape == (2, 2, 4) and np.all((T >= 0) & (T <= 1 + 1e-12))
+    J = value_matrix(yp, ye, p)
+    G = throttle_gain(yp, ye, p)
+    assert np.asarray(p.W) @ G == pytest.approx(J[1] - J[0], abs=1e-12)
+
+
+def test_before_its_first_throttle_the_pursuer_cannot_close_in():
+    """coast_requirement's premise (Eq. 3.3): with u = 0 the distance never drops below d0,
+    whatever the evader does -- so capture needs a first throttle at d >= d0."""
+    p = AcousticParams(alpha_e=0.36)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        yp, ye = initial_states(p)
+        for _ in range(40):
+            yp = evolve(yp, 0.0, 0.0, p.pursuer, p.dt, p.substeps)
+            ye = evolve(ye, float(rng.integers(0, 2)), 0.0, p.evader, p.dt, p.substeps)
+            assert ye[1] - yp[1] >= p.d0 - 1e-12 and ye[2] >= yp[2] - 1e-15
+
+
+@pytest.mark.parametrize("a", [0.36, 2.12, 3.52])
+def test_close_in_needs_w3_two_hundred_times_the_text(a):
+    """With the pursuer's next speed in P_FP and R_SENSE (the defaults), its throttle at d >= 20
+    gains ~1e-3 in P_TP against 0.36 in P_TN (and R_SENSE): it is strictly dominated there
+    unless W3 >= ~190 (W3 = 1 in Sec. 3.4), so it never leaves the coasting path and never
+    captures. The bound is the one that decides: at its state, W3 a little below it leaves
+    the LP's pursuer coasting, and above the larger of the two evader columns' bounds the
+    throttle dominates and is played."""
+    p = AcousticParams(alpha_e=a)
+    req = coast_requirement(p)
+    assert req["w3_min"] > 150
+    at = req["at"]
+    yp, ye = np.array([0, 0, at["v_p"], 0]), np.array([0, at["d"], at["v_e"], 0])
+    assert w3_to_throttle(yp, ye, p) == pytest.approx(req["w3_min"])
+    G = throttle_gain(yp, ye, p)
+    w3_max = max(-(10 * G[0, j] + 10 * G[1, j] + G[3, j]) / G[2, j] for j in range(2))
+    for w3, throttles in ((0.99 * req["w3_min"], False), (1.01 * w3_max, True)):
+        q = AcousticParams(alpha_e=a, W=(10.0, 10.0, w3, 1.0), tie="lp")
+        pstar, *_ = nash_step(yp, ye, q)
+        assert pstar.tolist() == ([0.0, 1.0] if throttles else [1.0, 0.0]), (w3, pstar)
+
+
+def test_close_in_is_cheap_when_the_pursuer_speed_costs_nothing():
+    """The other horn: where the pursuer's next speed does not enter its P_FP (N = 0, or terms
+    4 and R_SENSE on the current state), its throttle weakly dominates coasting in every term
+    -- it coasts only on a tie, never to raise P_TN as Sec. 3.4 narrates."""
+    rng = np.random.default_rng(2)
+    for kw in (dict(fp_speed="none"), dict(tn_at="now", rs_at="now")):
+        for a in (0.36, 2.12, 3.52):
+            p = AcousticParams(alpha_e=a, **kw)
+            assert coast_requirement(p)["w3_min"] <= 0
+            for _ in range(30):
+                yp = np.array([0, 0, rng.uniform(0, 1.5), 0])
+                ye = np.array([0, rng.uniform(0.5, 30), rng.uniform(0, a), 0])
+                assert np.all(throttle_gain(yp, ye, p) >= -1e-12), (kw, a, yp, ye)
+
+
+def test_swapped_lp_roles_are_a_race_of_top_speeds():
+    """The pursuer on the LP's minimising rows (Ch. 2.2's pursuer; not Sec. 3.3.3): it minimises
+    P_TN and R_SENSE by full throttle, the evader maximises P_TP by full throttle too, and the
+    top speeds alpha / c decide: capture at 0.36, escape at 2.12 and 3.52 (text roles: both
+    coast, a fixed point)."""
+    out = {}
+    for a in (0.36, 2.12, 3.52):
+        r = play(AcousticParams(alpha_e=a, lp_roles="swapped"), np.random.default_rng(0))
+        u, d = r.series["u"][:-1], r.series["d"][:-1]
+        assert np.mean(u == 1.0) > 0.9 and np.mean(d == 1.0) > 0.7, a
+        out[a] = r.outcome
+        assert play(AcousticParams(alpha_e=a), np.random.default_rng(0)).outcome == "cycle"
+    assert out == {0.36: "capture", 2.12: "escape", 3.52: "escape"}

@@ -54,6 +54,7 @@ CHOICES = {
     "transition": ("multilinear", "nearest", "point"),
     "state": ("continuous", "lattice"),
     "tie": ("coast", "throttle", "lp"),
+    "lp_roles": ("text", "swapped"),
 }
 
 
@@ -123,6 +124,10 @@ class AcousticParams:
     tie: str = "coast"              # a pure saddle with several security strategies (Theorem
                                     # 2): the first ("coast"), the last ("throttle"), or
                                     # whatever vertex HiGHS returns from the LP ("lp")
+    lp_roles: str = "text"          # "text": the pursuer maximises J, the evader minimises it
+                                    # (Sec. 3.3.3); "swapped": the pursuer's policies on the
+                                    # rows of Theorem 5's LP, the minimiser's (Eq. 2.4, 2.9) --
+                                    # the pursuer of Ch. 2.2 minimises; not the text (README)
     t_max: float = 200.0            # a draw at the latest then
     # draw criterion: the state (d, v_P, v_E) comes back within these of a state at least
     # `min_period` s earlier, after `settle` s
@@ -280,14 +285,14 @@ def next_states(y: np.ndarray, throttle: float, veh: Vehicle, p: AcousticParams)
     return spread(end, h)
 
 
-def value_matrix(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarray:
-    """J[i, j] of Eq. 3.27 for the pursuer's pure policy u = controls[i] and the evader's
-    d = controls[j] (u2 = d2 = 0: the straight line), from the true states yp, ye. Terms 1-2
-    sum p(s, s', u, d) over the next states s' (Eq. 3.14); terms 3-4 on the next state or the
-    current one (p.tp_at, p.tn_at)."""
+def cost_terms(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarray:
+    """The four terms of Eq. 3.27, unweighted, for every pair of pure policies: T[i, j, k] for
+    the pursuer's u = controls[i], the evader's d = controls[j] (u2 = d2 = 0: the straight
+    line), from the true states yp, ye. k = 0: P(s' in S_OVER,P), 1: P(s' not in S_OVER,E)
+    (sums of p(s, s', u, d) over the next states s', Eq. 3.14/3.23), 2: P_TP (Eq. 3.18/3.19),
+    3: 1 - P_FP (Eq. 3.21); terms 2-3 on the next state or the current one (p.tp_at, p.tn_at)."""
     ctl = np.asarray(p.controls, dtype=float)
-    W = np.asarray(p.W, dtype=float)
-    J = np.empty((ctl.size, ctl.size))
+    T = np.empty((ctl.size, ctl.size, 4))
     P_next = [next_states(yp, a, p.pursuer, p) for a in ctl]
     E_next = [next_states(ye, a, p.evader, p) for a in ctl]
     d_now = float(np.hypot(ye[0] - yp[0], ye[1] - yp[1]))
@@ -313,28 +318,80 @@ def value_matrix(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarra
                 tn = prob @ (1.0 - p_false_positive(vp, p))
             else:
                 tn = float(1.0 - p_false_positive(yp[2], p))
-            terms = np.array([
-                prob @ cap,                                   # P(s' in S_OVER,P)
-                prob @ ~esc,                                  # P(s' not in S_OVER,E)
-                tp,                                           # P_TP
-                tn,                                           # 1 - P_FP
-            ])
-            J[i, j] = W @ terms
-    return J
+            T[i, j] = (prob @ cap, prob @ ~esc, tp, tn)
+    return T
+
+
+def value_matrix(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarray:
+    """J[i, j] of Eq. 3.27, W' times the terms of cost_terms, for the pursuer's pure policy
+    u = controls[i] and the evader's d = controls[j]."""
+    return cost_terms(yp, ye, p) @ np.asarray(p.W, dtype=float)
+
+
+def throttle_gain(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> np.ndarray:
+    """What the pursuer's full throttle earns over coasting in each unweighted term of Eq.
+    3.27, against each of the evader's controls: G[k, j] = T[throttle, j, k] - T[coast, j, k]
+    (cost_terms; controls (0, 1)). W' G[:, j] is the pursuer's gain in J against d = j."""
+    T = cost_terms(yp, ye, p)
+    return (T[-1] - T[0]).T
+
+
+def w3_to_throttle(yp: np.ndarray, ye: np.ndarray, p: AcousticParams) -> float:
+    """The smallest weight W3 on P_TP (the others as in p.W) with which the pursuer's throttle
+    is not strictly dominated by coasting at (yp, ye): min over the evader's controls j with
+    G[2, j] > 0 of -(W1 G[0, j] + W2 G[1, j] + W4 G[3, j]) / G[2, j] (throttle_gain; inf if no
+    such j, at most 0 if the throttle already pays). A maximising pursuer (Sec. 3.3.3) never
+    plays a strictly dominated row, so W3 below this keeps it coasting here."""
+    G = throttle_gain(yp, ye, p)
+    W = np.asarray(p.W, dtype=float)
+    need = [-(W[0] * G[0, j] + W[1] * G[1, j] + W[3] * G[3, j]) / G[2, j]
+            for j in range(G.shape[1]) if G[2, j] > 0]
+    return float(min(need)) if need else math.inf
+
+
+def coast_requirement(p: AcousticParams, steps: int = 16, n_ve: int = 6,
+                      d_extra: tuple = (0.0, 2.0, 6.0)) -> dict:
+    """What a maximising pursuer's first throttle needs of Eq. 3.27's W3 (w3_to_throttle).
+
+    Until the pursuer first throttles, its speed is the coasting one, v_P(n) = Y(v0, n dt) with
+    u = 0 (Eq. 3.3), and the evader's is at least that (same c and v0; its throttle only adds),
+    so d >= d0 (a straight line, both facing +x2): no capture is possible before that first
+    throttle, and it happens in S0 = {v_P = v_P(n), v_E in [v_P(n), max(top speed, v0)],
+    d >= d0}. On a grid of S0 (n = 0..steps, n_ve evader speeds, d = d0 + d_extra) this
+    returns the smallest W3 with which the throttle is not strictly dominated (`w3_min`, its
+    state `at`), and the unweighted term gains of the throttle at the start (`start_gain`,
+    throttle_gain, 4 x 2). With W3 = p.W[2] < w3_min the pursuer coasts in S0 (on the grid)."""
+    yp0, ye0 = initial_states(p)
+    best, at = math.inf, None
+    vp = yp0[2]
+    for n in range(steps + 1):
+        for ve in np.linspace(vp, max(p.evader.top_speed, p.v0), n_ve):
+            for dx in d_extra:
+                w = w3_to_throttle(np.array([0.0, 0.0, vp, 0.0]),
+                                   np.array([0.0, p.d0 + dx, ve, 0.0]), p)
+                if w < best:
+                    best, at = w, {"t_s": n * p.dt, "v_p": float(vp), "v_e": float(ve),
+                                   "d": p.d0 + dx}
+        vp = float(evolve([0.0, 0.0, vp, 0.0], 0.0, 0.0, p.pursuer, p.dt, p.substeps)[2])
+    return {"w3_min": best, "at": at, "w3_text": float(p.W[2]),
+            "start_gain": throttle_gain(yp0, ye0, p).tolist()}
 
 
 def nash_step(yp: np.ndarray, ye: np.ndarray, p: AcousticParams, backend: str = "highs"):
-    """p* (pursuer, maximiser), q* (evader, minimiser) and the value of the one-step game.
-    A pure saddle with several security strategies takes the first (coast) or the last
-    (throttle) of each player's by p.tie, or the LP's vertex (p.tie == "lp")."""
+    """p* (pursuer), q* (evader) and the value of the one-step game J (Eq. 3.27) by Theorem 5
+    (common/games/matrix: the rows minimise). p.lp_roles "text": the pursuer maximises J
+    (Sec. 3.3.3), so the evader's policies are the LP's rows; "swapped": the pursuer's are,
+    and it minimises J. A pure saddle with several security strategies takes the first (coast)
+    or the last (throttle) of each player's by p.tie, or the LP's vertex (p.tie == "lp")."""
     J = value_matrix(yp, ye, p)
-    # common/games/matrix: rows minimise -> rows are the evader's policies
-    s = saddle(J.T, backend=backend, pure_first=p.tie != "lp")
-    pstar, qstar = s.z, s.y
+    swapped = p.lp_roles == "swapped"
+    s = saddle(J if swapped else J.T, backend=backend, pure_first=p.tie != "lp")
+    pstar, qstar = (s.y, s.z) if swapped else (s.z, s.y)
     if p.tie == "throttle" and not s.by_lp:
+        rows, cols = s.security.rows[-1], s.security.cols[-1]
         pstar, qstar = np.zeros_like(pstar), np.zeros_like(qstar)
-        pstar[s.security.cols[-1]] = 1.0
-        qstar[s.security.rows[-1]] = 1.0
+        pstar[rows if swapped else cols] = 1.0
+        qstar[cols if swapped else rows] = 1.0
     return pstar, qstar, s.value, J, s.by_lp
 
 
