@@ -149,7 +149,7 @@ def test_bad_parameters_raise():
     ["--sweep", "0:1"], ["--sweep", "a:b:c"], ["--speed-nodes", "1"], ["--alpha-e"],
     ["--alpha-e", "0.36", "-0.01"], ["--sweep", "-1:1:0.5"], ["--choice", "tie=maybe"],
     ["--choice", "foo=1"], ["--choice", "tie"], ["--choice", "dt=0"],
-    ["--choice", "substeps=5000"],
+    ["--choice", "substeps=5000"], ["--choice", "lp_roles=min"],
 ])
 def test_cli_nash_bad_input(args, tmp_path):
     p = run_cli(["experiment", "nash", *args, "--out", str(tmp_path / "o")])
@@ -317,3 +317,13 @@ def test_swapped_lp_roles_are_a_race_of_top_speeds():
         out[a] = r.outcome
         assert play(AcousticParams(alpha_e=a), np.random.default_rng(0)).outcome == "cycle"
     assert out == {0.36: "capture", 2.12: "escape", 3.52: "escape"}
+
+
+def test_cli_nash_swapped_roles(tmp_path):
+    out = tmp_path / "s"
+    p = run_cli(["experiment", "nash", "--alpha-e", "0.36", "3.52", "--choice", "lp_roles=swapped",
+                 "--out", str(out)])
+    assert p.returncode == 0, p.stderr
+    res = json.loads((out / "nash.json").read_text())
+    assert res["params"]["lp_roles"] == "swapped"
+    assert [r["outcome"] for r in res["runs"]] == ["capture", "escape"]
