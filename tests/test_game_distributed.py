@@ -77,6 +77,23 @@ def test_game_keeps_pace_and_ends_in_capture(tmp_path):
 
 
 @pytest.mark.e2e
+def test_case_i_captures_in_the_time_of_the_converged_v_star(tmp_path):
+    """Information case (i) live (issue 10 item 6): the pursuer's minimax law on the refined V*
+    (services/pursuit/value_cache) at the lead state against the evader's Eq. 6.20 captures from
+    the default x0 = (2, 0) within 1 s of the converged V*(x0) (grid 801's, 6.32 s; measured 6.5 s
+    in 3 seeds). At the truth itself -- the wiring before -- the one-tick hold made it lose loops
+    from that start (live 21.9 s and 8.7 s; not captured in 60 s in the replica: fails)."""
+    p = swerve_run(tmp_path / "run", "--case", "i")
+    out, err = p.communicate(timeout=400)
+    assert p.returncode == 0, err[-2000:]
+    rep = json.loads((tmp_path / "run" / "report.json").read_text())
+    data = np.load(Path(__file__).parent / "data" / "hji_reference.npz")
+    v = float(data["V101"][60, 50])  # the grid-101 node (2, 0)
+    assert rep["params"]["x0"] == [2.0, 0.0] and v == pytest.approx(6.32, abs=0.01)
+    assert rep["captured"] is True and abs(rep["capture_time_s"] - v) <= 1.0, rep["capture_time_s"]
+
+
+@pytest.mark.e2e
 def test_killed_update_and_foreign_messages_do_not_stop_the_game(tmp_path):
     import zenoh
 

@@ -91,9 +91,10 @@ def run(cfg: dict, stop: threading.Event) -> int:
         bus.publish("estimate", lambda h: M.SpeedEstimate(h, m.t, ve_hat, var, float(xh[0]),
                                                           float(xh[1]), m.hdr.seq, m.hdr.t_mono))
         if case == "i" and truth is not None:
-            # at the truth itself: with the lead the minimax law on V* (grid 101) lost every
-            # replica game from (2, 0) (captured in 6.5 s without it; cases ii, iii gain)
-            u = pursuer_optimal_u(truth, vf, game, controls)
+            # at the lead like cases ii, iii: on the refined V* (value_cache) at the truth itself
+            # the minimax law lost 10 of 44 games of the live loop's replica (one-tick hold),
+            # every one from (2, 0); with the lead 44/44 (on grid 101 alone it was the reverse)
+            u = pursuer_optimal_u(hold.lead(truth, game, dT), vf, game, controls)
         elif case == "ii" and truth is not None:
             u = switched_u(hold.lead(truth, game, dT), part, game, controls)
         else:
