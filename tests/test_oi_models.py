@@ -44,7 +44,7 @@ def _drive(model: str, baud: int | None = None, seconds: float = 1.0,
 @pytest.mark.parametrize("model", ["roomba500", "create"])
 def test_each_model_is_driven_with_its_own_rate_packets_and_wheelbase(model):
     m = Model(model)
-    side, r, sim = _drive(model)
+    side, r, sim = _drive(model, seconds=0.2)  # the checks read the line and the last wheels
     assert side["model"] == model and side["line_baud"] == PROFILES[m].baud == side["baud"]
     assert side["bytes_wrong_baud"] == 0
     streamed = set(side["stream_ids"])
@@ -75,7 +75,7 @@ def test_a_driver_at_another_rate_shows_in_the_robots_view():
 def test_a_create_s_odometry_comes_from_distance_and_angle():
     """Create 1 has no encoders (OI §12, §17 item 10): the driver integrates packets 19/20;
     its pose follows the robot's along a straight run within the 1 mm / 15 ms rounding."""
-    side, r, sim = _drive("create", seconds=1.0, speed=200.0, turn_rate=0.0)
+    side, r, sim = _drive("create", seconds=0.5, speed=400.0, turn_rate=0.0)
     o, (x, y, _) = r.odometry(), sim.pose()
-    assert math.hypot(x, y) > 150  # it drove about 200 mm
+    assert math.hypot(x, y) > 150  # it drove about 200 mm (0.5 s at 400 mm/s: ~33 reports)
     assert math.hypot(o.x_mm - x, o.y_mm - y) < 10
