@@ -27,3 +27,10 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("slow") is not None:
             item.add_marker(pytest.mark.e2e)
+        # pytest-xdist (--dist loadgroup, pyproject addopts): the multi-process tests run one at
+        # a time on one worker (two live games side by side on 2 cores dropped 3 of 80 u
+        # messages in test_recording_run); every other file goes whole to a worker, so its
+        # module fixtures run once. The long numerical checks (slow) share the other worker.
+        realtime = item.get_closest_marker("e2e") is not None and \
+            item.get_closest_marker("slow") is None
+        item.add_marker(pytest.mark.xdist_group("realtime" if realtime else item.path.name))
