@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +35,8 @@ def cached_value(game: Game, grid: Grid, controls: Controls, cache_dir: Path) ->
                            float(data["seconds"]), start=str(data["start"]))
     nv = solve_hji_refined(game, grid, controls)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
+    # a file per process: the evader and the case-(i) pursuer may solve the same V* at once
+    tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
     arrays = {f"{a}{k}": getattr(vf, a) for k, vf in enumerate(nv.levels) for a in ("V", "z")}
     np.savez(tmp, horizon=nv.coarse.horizon, lam=nv.coarse.lam, overlap=nv.overlap,
              rounds=nv.rounds, seconds=nv.seconds, start=nv.start, **arrays)
