@@ -109,8 +109,10 @@ def test_a_grid_as_fine_as_the_refinement_is_solved_alone():
     assert refined_grids(Grid(101, 10.0)) == (Grid(101, 10.0), Grid(105, 5.2), Grid(145, 3.6))
     one = solve_hji_refined(PURSUIT, Grid(41, 4.0), Controls(), levels=((1.0, 0.2),))
     assert one.levels[0].grid == Grid(41, 4.0) and len(one.levels) == 1
-    with pytest.raises(InvalidParameter):
-        refined_grids(Grid(51, 10.0), levels=((9.5, 0.1),))
+    # levels that cannot refine the grid are dropped: a small box, a coarse grid of a large one
+    assert refined_grids(Grid(51, 10.0), levels=((9.5, 0.1),)) == (Grid(51, 10.0),)
+    assert refined_grids(Grid(51, 5.0)) == (Grid(51, 5.0), Grid(145, 3.6))
+    assert refined_grids(Grid(101, 1000.0)) == (Grid(101, 1000.0),)
     with pytest.raises(InvalidParameter):
         refined_grids(Grid(51, 10.0), levels=((5.0, 0.0),))
     with pytest.raises(InvalidParameter):

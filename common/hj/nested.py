@@ -329,19 +329,21 @@ REFINE_LEVELS = ((5.0, 0.1), (3.5, 0.05))
 
 
 def refined_grids(grid: Grid, levels=REFINE_LEVELS) -> tuple:
-    """(grid, the square grids of `levels` finer than it): a level (half, dx) has spacing dx
+    """(grid, the square grids of `levels` that refine it): a level (half, dx) has spacing dx
     and bound half + 2 dx, so that `pick` uses it up to |x|_inf <= half
-    (NestedValue.pick_halves); levels no finer than the grid before them are dropped."""
+    (NestedValue.pick_halves). A level is dropped where it cannot refine the grid before it
+    (no finer; or not inside it with solve_hji_nested's overlap and two of its cells: a small
+    box or a coarse grid of another game), so every game the graph accepts gets a V*."""
     out = [grid]
     for half, dx in levels:
         if not (math.isfinite(half) and half > 0 and math.isfinite(dx) and dx > 0):
             raise InvalidParameter(
                 f"a refinement needs half > 0 and dx > 0, got {half!r}, {dx!r}")
-        if out[-1].dx <= dx:
-            continue
+        outer = out[-1]
         bound = math.ceil(half / dx - 1e-9) * dx + 2.0 * dx
-        if bound + DEFAULT_OVERLAP >= out[-1].bound:
-            raise InvalidParameter(f"the refined box (|x| <= {bound:g}) must lie inside {out[-1]}")
+        if (outer.dx <= dx or bound + DEFAULT_OVERLAP >= outer.bound
+                or bound - DEFAULT_OVERLAP < 2.0 * outer.dx):
+            continue
         out.append(Grid(int(round(2.0 * bound / dx)) + 1, bound))
     return tuple(out)
 
