@@ -162,6 +162,12 @@ class Bus:
         # a client sees its router (its launcher) freeze or die (services/failsafe)
         self.router = (RouterWatch(self.session, name) if config.get("mode") == "client"
                        else None)
+        # the declared outputs' publishers now, not at the first put: declaring one on the
+        # game's first message put its route's set-up into that message's time (the default
+        # run's first partition: 16 ms end to end, the next ones 5-8 ms; measured)
+        for topic in (declared or {}).get("outputs", ()):
+            if topic.rsplit("/", 1)[-1] in TOPICS:
+                self._publisher(topic)
         if announce:
             self.announce()
 
@@ -191,19 +197,25 @@ class Bus:
         close() nothing is sent (a callback still running at shutdown; None)."""
         if self._closed:
             return None
-        typ, cc, prio, express = self.qos(topic)
-        pub = self._pubs.get(topic)
-        if pub is None:
-            self._check(topic, self._may_write, "publishes on")
-            pub = self.session.declare_publisher(self.key(topic), congestion_control=cc,
-                                                 priority=prio, express=express)
-            self._pubs[topic] = pub
+        pub = self._publisher(topic)
         seq = self._seq.get(topic, 0) + 1
         self._seq[topic] = seq
         msg = build(M.stamp(self.name, seq))
         pub.put(M.encode(msg))
         self.stats.setdefault(topic, TopicStats()).sent += 1
         return msg
+
+    def _publisher(self, topic: str) -> zenoh.Publisher:
+        """The topic's publisher, declared with its QoS on first use (an undeclared topic is
+        an UndeclaredTopic error)."""
+        pub = self._pubs.get(topic)
+        if pub is None:
+            _, cc, prio, express = self.qos(topic)
+            self._check(topic, self._may_write, "publishes on")
+            pub = self.session.declare_publisher(self.key(topic), congestion_control=cc,
+                                                 priority=prio, express=express)
+            self._pubs[topic] = pub
+        return pub
 
     def publish_stats(self, name: str, stats: dict) -> None:
         """A service's final stats as a `stats` event (what a launcher on another machine

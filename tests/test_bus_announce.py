@@ -5,6 +5,8 @@ never sent before the node can hear it."""
 
 import time
 
+import pytest
+
 from swerve.common import messages as M
 from swerve.services.bus import Bus
 from swerve.services.supervisor import free_port
@@ -34,3 +36,69 @@ def test_a_node_is_alive_only_once_it_announces():
     finally:
         node.close()
         launcher.close()
+
+
+def test_the_declared_outputs_publishers_exist_before_the_first_put():
+    """A node's declared outputs get their publishers with the session, so the game's first
+    message does not pay for the declaration (the first partition's round trip did)."""
+    port = free_port()
+    router = Bus("launcher", "t", {"mode": "peer", "listen": [f"tcp/127.0.0.1:{port}"]})
+    node = Bus("pursuer", "t", {"mode": "peer", "connect": [f"tcp/127.0.0.1:{port}"],
+                                "declared": {"game": "t", "inputs": ["measurement"],
+                                             "outputs": ["estimate", "u"]}}, announce=False)
+    try:
+        assert set(node._pubs) == {"estimate", "u"}
+        assert node.stats == {}  # declared, nothing sent
+    finally:
+        node.close()
+        router.close()
+
+
+PARAMS = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, "x0": [2.0, 0.0], "grid": 51,
+          "bound": 10.0, "case": "iii", "dT": 0.1, "zeta": 0.3, "seed": 0, "time_limit": 60.0,
+          "evader_grid": 51, "substeps": 4, "kf_gamma": 10.0, "kf_lambda": 40.0,
+          "ve_tau_s": 1.0, "partition_stale_s": 1.0, "update_pause": 0.0, "ve_hat_max": None}
+
+
+class _Announced(Exception):
+    pass
+
+
+@pytest.mark.parametrize("service", ["plant", "pursuer", "evader", "control_update"])
+def test_a_pursuit_service_is_alive_only_after_it_subscribed(service, monkeypatch, tmp_path):
+    """The pursuit game's services declare their liveliness token (what the launcher starts
+    the game on) after every subscription: announced first, a node descheduled between its
+    token and its subscriptions missed the start or the first measurements. Each service's
+    run() on a real session; its announce() ends it there."""
+    import importlib
+    import threading
+
+    mod = importlib.import_module(f"swerve.services.pursuit.{service}")
+    calls = []
+
+    class Watched(Bus):
+        def __init__(self, name, game, config, announce=True):
+            calls.append(("init", announce))
+            super().__init__(name, game, config, announce=announce)
+
+        def subscribe(self, topic, on_msg):
+            calls.append(("subscribe", topic))
+            super().subscribe(topic, on_msg)
+
+        def announce(self):
+            calls.append(("announce",))
+            raise _Announced
+
+    monkeypatch.setattr(mod, "Bus", Watched)
+    port = free_port()
+    router = Bus("launcher", "t", {"mode": "peer", "listen": [f"tcp/127.0.0.1:{port}"]})
+    cfg = {"game": "t", "bus": {"mode": "peer", "connect": [f"tcp/127.0.0.1:{port}"]},
+           "params": {**PARAMS, "cache": str(tmp_path / "cache")}, "out": str(tmp_path)}
+    try:
+        with pytest.raises(_Announced):
+            mod.run(cfg, threading.Event())
+    finally:
+        router.close()
+    assert calls[0] == ("init", False)
+    assert calls[-1] == ("announce",)
+    assert [c for c in calls if c[0] == "subscribe"], "the service subscribes to something"

@@ -19,8 +19,8 @@ from helpers import wait_until
 
 
 REQUIRED = {"captured", "capture_time_s", "update_ms", "latency_ms",
-            "e2e_estimate_to_partition_ms", "tick_jitter_ms", "deadline_misses", "messages",
-            "params"}
+            "e2e_estimate_to_partition_ms", "e2e_parts_ms", "update_wake_ms", "tick_jitter_ms",
+            "deadline_misses", "messages", "params"}
 
 
 def swerve_run(out: Path, *extra: str) -> subprocess.Popen:

@@ -54,13 +54,13 @@ def run(cfg: dict, stop: threading.Event) -> int:
     updater.update(0.6)
     latest: dict = {"est": None}
     fresh = threading.Event()
-    bus = Bus("control-update", cfg["game"], cfg["bus"])
+    bus = Bus("control-update", cfg["game"], cfg["bus"], announce=False)
     # (epoch, count): the epoch is this node's incarnation, a restart counts from 1 again and
     # announces itself by the higher epoch (common/versions: the pursuer's bounded-step gate)
     epoch, version = incarnation(), 0
 
     def on_est(m: M.SpeedEstimate) -> None:
-        latest["est"] = m
+        latest["est"] = (m, time.monotonic())  # one store: the loop reads both as one
         fresh.set()
 
     def on_event(m: M.GameEvent) -> None:
@@ -69,8 +69,11 @@ def run(cfg: dict, stop: threading.Event) -> int:
             fresh.set()
     bus.subscribe("estimate", on_est)
     bus.subscribe("event", on_event)
+    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     times_ms: list[float] = []
     check_ms: list[float] = []  # Fig. 5.9's check (and loop), part of times_ms
+    # from the estimate's arrival (the bus callback) to the update's start: this loop's wake-up
+    wake_ms: list[float] = []
     verdicts: dict = {"ok": 0, "failed": 0, "last_reason": ""}
     alt_cost = [0.0]  # measured cost of one Fig. 5.9 alternative: tried while it fits the budget
     failures = 0
@@ -81,10 +84,11 @@ def run(cfg: dict, stop: threading.Event) -> int:
             if not fresh.wait(0.5):
                 continue
             fresh.clear()
-            est = latest["est"]
-            if est is None or stop.is_set():
+            if latest["est"] is None or stop.is_set():
                 continue
+            est, arrived = latest["est"]
             t0 = time.perf_counter()
+            wake_ms.append((time.monotonic() - arrived) * 1e3)
             try:
                 ve_used, where = ve_hat_for_update(est.ve_hat, game, top)
             except SwerveError as exc:
@@ -131,6 +135,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
             "update_ms": summary(times_ms), "failures": failures, "messages": bus.stats_dict(),
             "update_starts": dict(updater.counts),
             "thm10": dict(verdicts), "check_ms": summary(check_ms),
+            "wake_ms": summary(wake_ms),
             "latency_ms": bus.latency_summary(),
             "ve_hat_clamped": {**clamped, "range": [0.0, top]},
             "updates": log_rows,

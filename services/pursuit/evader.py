@@ -25,7 +25,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     controls = Controls()
     vf = cached_value(game, grid, controls, Path(p["cache"]).expanduser())
     evader_heading(np.array([2.0, 0.0]), vf, game, controls)  # warm-up
-    bus = Bus("evader", cfg["game"], cfg["bus"])
+    bus = Bus("evader", cfg["game"], cfg["bus"], announce=False)
 
     def on_truth(m: M.PlantTruth) -> None:
         d = evader_heading(np.array([m.x1, m.x2]), vf, game, controls)
@@ -36,6 +36,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
             stop.set()
     bus.subscribe("truth", on_truth)
     bus.subscribe("event", on_event)
+    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     try:
         while not stop.wait(0.1):
             pass

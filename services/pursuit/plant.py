@@ -42,7 +42,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     started = threading.Event()
     resume: dict = {}
     lock = threading.Lock()
-    bus = Bus("plant", cfg["game"], cfg["bus"])
+    bus = Bus("plant", cfg["game"], cfg["bus"], announce=False)
     bus.subscribe("u", lambda m: _store(lock, latest, "u", m))
     bus.subscribe("d", lambda m: _store(lock, latest, "d", m))
 
@@ -55,6 +55,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         elif m.kind == "end" and m.hdr.sender != "plant":
             stop.set()
     bus.subscribe("event", on_event)
+    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     stale = {"u": 0, "d": 0}
     captured, t, halted = False, 0.0, None
     pacer = Pacer(dT)

@@ -26,6 +26,24 @@ from .value_cache import cached_value
 
 log = logging.getLogger("swerve.pursuer")
 
+# e2e_estimate_to_partition_ms in its parts (report.json `e2e_parts_ms`): the measurement's
+# way to the pursuer (plant's send stamp -> receipt), the estimator step and the estimate's
+# stamp, the round trip estimate -> partition less the update's own compute_ms (two bus hops,
+# the control update's wake-up, encoding and decoding: on the pursuer's clock alone, so it
+# holds across machines), and the update (compute_ms); they add up to the e2e time
+E2E_PARTS = ("measurement_hop", "estimator", "bus_round_trip", "update")
+E2E_KEEP = 64  # estimates remembered for the split (a partition answers one of the newest)
+
+
+def e2e_parts(split: tuple[float, float, float], now: float,
+              compute_ms: float) -> tuple[float, ...]:
+    """The parts of E2E_PARTS in ms for a partition received at `now` (monotonic s) that
+    answers the estimate of split = (its measurement's send stamp, the measurement's receipt,
+    the estimate's send stamp), computed in compute_ms."""
+    meas_t, t_in, est_t = split
+    return ((t_in - meas_t) * 1e3, (est_t - t_in) * 1e3,
+            (now - est_t) * 1e3 - compute_ms, compute_ms)
+
 
 def run(cfg: dict, stop: threading.Event) -> int:
     p = cfg["params"]
@@ -52,7 +70,11 @@ def run(cfg: dict, stop: threading.Event) -> int:
     switched_u(np.array([2.0, 0.0]), state["partition"], game, controls)  # warm-up
     lock = threading.Lock()
     e2e_ms: list[float] = []
-    bus = Bus("pursuer", cfg["game"], cfg["bus"])
+    # the e2e time in its parts, per partition (e2e_parts below): the stamps of the estimate
+    # it answers, by the estimate's seq (the newest E2E_KEEP estimates)
+    sent: dict[int, tuple[float, float, float]] = {}
+    parts: dict[str, list[float]] = {k: [] for k in E2E_PARTS}
+    bus = Bus("pursuer", cfg["game"], cfg["bus"], announce=False)
     gate = VersionGate()
 
     def on_partition(m: M.PartitionMsg) -> None:
@@ -69,13 +91,19 @@ def run(cfg: dict, stop: threading.Event) -> int:
             if verdict == ACCEPT:
                 state.update(partition=part, version=m.version, used=state["used"] + 1,
                              part_t=time.monotonic())
-                e2e_ms.append((time.monotonic() - m.est_meas_t_mono) * 1e3)
+                now = time.monotonic()
+                e2e_ms.append((now - m.est_meas_t_mono) * 1e3)
+                split = sent.get(m.est_seq)
+                if split is not None:
+                    for key, ms in zip(E2E_PARTS, e2e_parts(split, now, m.compute_ms)):
+                        parts[key].append(ms)
 
     def on_truth(m: M.PlantTruth) -> None:
         with lock:
             state["truth"] = np.array([m.x1, m.x2])
 
     def on_meas(m: M.EvaderMeasurement) -> None:
+        t_in = time.monotonic()
         with lock:
             est = estimator.step(m.z1, m.z2, hold.held)
             ve_hat, var, xh = est.ve_hat, est.ve_var, est.x_hat
@@ -88,8 +116,12 @@ def run(cfg: dict, stop: threading.Event) -> int:
             stale["max_age_s"] = max(stale["max_age_s"], age)
             if age > stale_after:
                 stale["ticks"] += 1
-        bus.publish("estimate", lambda h: M.SpeedEstimate(h, m.t, ve_hat, var, float(xh[0]),
-                                                          float(xh[1]), m.hdr.seq, m.hdr.t_mono))
+        est_msg = bus.publish("estimate", lambda h: M.SpeedEstimate(
+            h, m.t, ve_hat, var, float(xh[0]), float(xh[1]), m.hdr.seq, m.hdr.t_mono))
+        if est_msg is not None:
+            with lock:
+                sent[est_msg.hdr.seq] = (m.hdr.t_mono, t_in, est_msg.hdr.t_mono)
+                sent.pop(est_msg.hdr.seq - E2E_KEEP, None)
         if case == "i" and truth is not None:
             # at the lead like cases ii, iii: on the refined V* (value_cache) at the truth itself
             # the minimax law lost 10 of 44 games of the live loop's replica (one-tick hold),
@@ -111,6 +143,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
         bus.subscribe("truth", on_truth)
     bus.subscribe("measurement", on_meas)
     bus.subscribe("event", on_event)
+    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     try:
         while not stop.wait(0.1):
             pass
@@ -118,6 +151,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
             "messages": bus.stats_dict(), "partitions_used": state["used"],
             "partition_versions": {"old": gate.counts[OLD], "rejected_jumps": gate.counts[JUMP]},
             "e2e_estimate_to_partition_ms": summary(e2e_ms),
+            "e2e_parts_ms": {k: summary(v) for k, v in parts.items()},
             "partition_stale": {"ticks": stale["ticks"], "seconds": stale["ticks"] * dT,
                                 "max_age_s": stale["max_age_s"], "after_s": stale_after},
             "latency_ms": bus.latency_summary(),

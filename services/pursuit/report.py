@@ -126,6 +126,10 @@ def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
         "latency_ms": latency,
         "e2e_estimate_to_partition_ms": st["pursuer"].get("e2e_estimate_to_partition_ms",
                                                           summary([])),
+        # the same in its parts (services/pursuit/pursuer.E2E_PARTS) and, of the bus round
+        # trip, the control update's wake-up (estimate arrived -> update started)
+        "e2e_parts_ms": st["pursuer"].get("e2e_parts_ms"),
+        "update_wake_ms": st["control-update"].get("wake_ms", summary([])),
         # ticks the pursuer's law played on a partition older than partition_stale_s
         "partition_stale": st["pursuer"].get("partition_stale"),
         "tick_jitter_ms": plant.get("tick_jitter_ms", summary([])),
