@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import numba as nb
 import numpy as np
 
 from ..errors import InvalidParameter
@@ -57,14 +58,26 @@ class Verdict:
 
 def _borders(labels: np.ndarray, q: int) -> np.ndarray:
     """B[i, j] = some node of sigma_i has an 8-neighbour in sigma_j."""
-    B = np.zeros((q + 1, q + 1), dtype=bool)
+    return _border_pairs(np.ascontiguousarray(labels), q)
+
+
+@nb.njit(cache=True)
+def _border_pairs(labels, q):
+    """_borders in one pass: jitted, since four shifted whole-grid comparisons in numpy cost
+    0.2-0.3 ms of every update in the game's rhythm (an update every 0.1 s runs cold; measured)."""
+    B = np.zeros((q + 1, q + 1), dtype=np.bool_)
     n1, n2 = labels.shape
-    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
-        a = labels[max(di, 0):n1 + min(di, 0), max(dj, 0):n2 + min(dj, 0)]
-        b = labels[max(-di, 0):n1 + min(-di, 0), max(-dj, 0):n2 + min(-dj, 0)]
-        diff = a != b
-        B[a[diff], b[diff]] = True
-    return B | B.T
+    for i in range(n1):
+        for j in range(n2):
+            a = labels[i, j]
+            for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+                ii, jj = i + di, j + dj
+                if 0 <= ii < n1 and 0 <= jj < n2:
+                    b = labels[ii, jj]
+                    if a != b:
+                        B[a, b] = True
+                        B[b, a] = True
+    return B
 
 
 def runtime_adjacency(up: Update, game: Game,

@@ -50,8 +50,10 @@ def run(cfg: dict, stop: threading.Event) -> int:
     updater = PartitionUpdater(game, grid, controls)
     # the ladder's floor, and a warm start from it: loads the warm kernel (kernels.fmsl_from)
     # now -- left to the first warm update of the game it took 16-93 ms there (measured)
-    updater.update(0.5)
-    updater.update(0.6)
+    # and Theorem 10's check (fig59: its jitted border pass is loaded here, not on the game's
+    # first update)
+    checked_update(updater, 0.5)
+    checked_update(updater, 0.6)
     latest: dict = {"est": None}
     fresh = threading.Event()
     bus = Bus("control-update", cfg["game"], cfg["bus"], announce=False)
