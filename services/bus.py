@@ -162,9 +162,9 @@ class Bus:
         # a client sees its router (its launcher) freeze or die (services/failsafe)
         self.router = (RouterWatch(self.session, name) if config.get("mode") == "client"
                        else None)
-        # the declared outputs' publishers now, not at the first put: declaring one on the
-        # game's first message put its route's set-up into that message's time (the default
-        # run's first partition: 16 ms end to end, the next ones 5-8 ms; measured)
+        # the declared outputs' publishers now, not at the first put, which carried the
+        # declaration into the game's first message (measured before: the default run's
+        # first partition 16 ms end to end, the next ones 5-8 ms)
         for topic in (declared or {}).get("outputs", ()):
             if topic.rsplit("/", 1)[-1] in TOPICS:
                 self._publisher(topic)
