@@ -165,9 +165,12 @@ class Bus:
         # the declared outputs' publishers now, not at the first put, which carried the
         # declaration into the game's first message (measured before: the default run's
         # first partition 16 ms end to end, the next ones 5-8 ms)
-        for topic in (declared or {}).get("outputs", ()):
-            if topic.rsplit("/", 1)[-1] in TOPICS:
-                self._publisher(topic)
+        # (outputs are named under the graph's game; a scoped node's bus, game "<game>/robot/
+        # evader", names the same key by its tail)
+        mine = f"swerve/{self.game}/"
+        for key in sorted(self._may_write or ()):
+            if key.startswith(mine) and key[len(mine):].rsplit("/", 1)[-1] in TOPICS:
+                self._publisher(key[len(mine):])
         if announce:
             self.announce()
 

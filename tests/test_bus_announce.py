@@ -102,3 +102,21 @@ def test_a_pursuit_service_is_alive_only_after_it_subscribed(service, monkeypatc
     assert calls[0] == ("init", False)
     assert calls[-1] == ("announce",)
     assert [c for c in calls if c[0] == "subscribe"], "the service subscribes to something"
+
+
+def test_a_scoped_node_declares_its_outputs_under_its_own_scope():
+    """A robot's driver runs its bus under "<game>/robot/<name>" while its graph names its
+    outputs under the game: its publishers are the same keys, not a doubled scope (which its
+    own check refused at start: the driver died)."""
+    port = free_port()
+    router = Bus("launcher", "t", {"mode": "peer", "listen": [f"tcp/127.0.0.1:{port}"]})
+    node = Bus("irobot", "t/robot/evader", {
+        "mode": "peer", "connect": [f"tcp/127.0.0.1:{port}"],
+        "declared": {"game": "t", "inputs": ["robot/evader/drive"],
+                     "outputs": ["robot/evader/robot"]}}, announce=False)
+    try:
+        assert set(node._pubs) == {"robot"}
+        assert node.key("robot") == "swerve/t/robot/evader/robot"
+    finally:
+        node.close()
+        router.close()
