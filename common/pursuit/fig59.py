@@ -58,7 +58,9 @@ class Verdict:
 
 def _borders(labels: np.ndarray, q: int) -> np.ndarray:
     """B[i, j] = some node of sigma_i has an 8-neighbour in sigma_j."""
-    return _border_pairs(np.ascontiguousarray(labels), q)
+    # writeable and contiguous: numba compiles a read-only array (P0's labels, the update at
+    # v_hat = 0) as another type, which cost the game's first update 5-9 ms (measured)
+    return _border_pairs(np.require(labels, requirements="CW"), q)
 
 
 @nb.njit(cache=True)
