@@ -1,3 +1,5 @@
+import os
+
 import pytest
 
 from swerve.common.pursuit.game import Game
@@ -19,6 +21,18 @@ def grid51() -> Grid:
     return Grid(51, 10.0)
 
 
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto` (pyproject addopts) gives a run that leaves the multi-process tests out (a `-m`
+    expression with `not e2e`: the fast tier) two pytest-xdist workers, and every other run
+    (`make test`, a single file) one process: a live game beside a CPU-bound worker lost
+    recorded messages (test_recording_run: 121 of 128 u next to a grid-201 solve at load 6,
+    passed alone at the same load), so the long tier stays serial.
+    PYTEST_XDIST_AUTO_NUM_WORKERS still decides where it is set."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None
+    return min(2, os.cpu_count() or 1) if "not e2e" in (config.getoption("markexpr") or "") else 0
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m deselects
 def pytest_collection_modifyitems(config, items):
     """`slow` implies `e2e`: the fast tier is `pytest -m "not e2e"` (unit tests, under a minute
@@ -27,10 +41,11 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("slow") is not None:
             item.add_marker(pytest.mark.e2e)
-        # pytest-xdist (--dist loadgroup, pyproject addopts): the multi-process tests run one at
-        # a time on one worker (two live games side by side on 2 cores dropped 3 of 80 u
-        # messages in test_recording_run); every other file goes whole to a worker, so its
-        # module fixtures run once. The long numerical checks (slow) share the other worker.
+        # pytest-xdist (--dist loadgroup, pyproject addopts; two workers only without the e2e
+        # tests, pytest_xdist_auto_num_workers above): were they distributed, the multi-process
+        # tests would run one at a time on one worker (two live games side by side on 2 cores
+        # dropped 3 of 80 u messages in test_recording_run); every other file goes whole to a
+        # worker, so its module fixtures run once.
         realtime = item.get_closest_marker("e2e") is not None and \
             item.get_closest_marker("slow") is None
         item.add_marker(pytest.mark.xdist_group("realtime" if realtime else item.path.name))
