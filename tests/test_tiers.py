@@ -4,6 +4,7 @@ tier and leaves the long numerical checks to `make test`, which runs everything.
 from __future__ import annotations
 
 import inspect
+import os
 
 import conftest  # tests/conftest.py, as pytest loaded it
 
@@ -39,3 +40,27 @@ def _ran(pytester, *args: str) -> set[str]:
     rec = pytester.inline_run(*args, "-o", "markers=slow\ne2e", "-p", "no:hypothesispytest")
     return {r.nodeid.split("::")[-1] for r in rec.getreports("pytest_runtest_logreport")
             if r.when == "call" and r.passed}
+
+
+class _Config:
+    """What the hook reads of a pytest config: the -m expression."""
+
+    def __init__(self, markexpr: str) -> None:
+        self.markexpr = markexpr
+
+    def getoption(self, name: str) -> str:
+        assert name == "markexpr"
+        return self.markexpr
+
+
+def test_only_a_run_without_the_e2e_tests_gets_two_workers(monkeypatch):
+    """`-n auto` (pyproject addopts): the fast tier on two xdist workers, every run that holds
+    the multi-process tests (make test, -m e2e, a single file: no -m) in one process."""
+    monkeypatch.delenv("PYTEST_XDIST_AUTO_NUM_WORKERS", raising=False)
+    workers = conftest.pytest_xdist_auto_num_workers
+    two = min(2, os.cpu_count() or 1)
+    assert workers(_Config("not e2e")) == two
+    assert workers(_Config("not e2e and not slow")) == two
+    assert [workers(_Config(m)) for m in ("", "e2e", "slow", "e2e or slow")] == [0, 0, 0, 0]
+    monkeypatch.setenv("PYTEST_XDIST_AUTO_NUM_WORKERS", "1")
+    assert workers(_Config("")) is None  # xdist's own rule: the variable decides
