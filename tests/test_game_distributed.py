@@ -94,6 +94,21 @@ def test_case_i_captures_in_the_time_of_the_converged_v_star(tmp_path):
 
 
 @pytest.mark.e2e
+def test_the_evader_of_v_star_is_not_caught_before_v_star(tmp_path):
+    """The evader's Eq. 6.20 heading is chosen where it will act, one tick after the truth it
+    reads (services/pursuit/evader.py): then no pursuer catches it before V*(x0) (grid 101's
+    6.32 s at (2, 0); seed 1 measured 10.0 s). Chosen at the truth itself -- the wiring before
+    -- seed 1's evader turned one tick late near the disc and was caught at 1.0 s (fails)."""
+    p = swerve_run(tmp_path / "run", "--seed", "1")
+    out, err = p.communicate(timeout=400)
+    assert p.returncode == 0, err[-2000:]
+    rep = json.loads((tmp_path / "run" / "report.json").read_text())
+    v = float(np.load(Path(__file__).parent / "data" / "hji_reference.npz")["V101"][60, 50])
+    assert rep["params"]["x0"] == [2.0, 0.0] and rep["captured"] is True
+    assert rep["capture_time_s"] >= v - 0.5, (rep["capture_time_s"], v)
+
+
+@pytest.mark.e2e
 def test_killed_update_and_foreign_messages_do_not_stop_the_game(tmp_path):
     import zenoh
 
