@@ -39,14 +39,17 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..interp import bilinear_split2, corner_weights2
-from .settings import Edge, Kind, Mode
+from ..interp import bilinear_split2, corner_weights2, eno_quadratic2
+from .settings import Edge, Interp, Kind, Mode
 
 # int constants for the jitted code (the enums name them for everyone else)
 FREE, TARGET, AVOID, FIXED = int(Kind.FREE), int(Kind.TARGET), int(Kind.AVOID), int(Kind.FIXED)
 EDGE_ABSORB, EDGE_FARFIELD, EDGE_TARGET = int(Edge.ABSORB), int(Edge.FARFIELD), int(Edge.TARGET)
 MODE_HJI, MODE_REACH = int(Mode.HJI), int(Mode.HJB_REACH)
 NO_DISCS = np.zeros((0, 4))  # rows (c1, c2, radius, kind): exact target (kind 1) / avoid (2) discs
+# the HJI's foot interpolation (settings.Interp; the ENO quadratic reads nodes up to two cells from a
+# node, so the march and the sweeps then re-evaluate a 5 x 5 neighbourhood: `reach_cells`)
+INTERP_BILINEAR, INTERP_ENO = int(Interp.BILINEAR), int(Interp.ENO)
 
 
 class KernelParams(NamedTuple):
@@ -60,6 +63,7 @@ class KernelParams(NamedTuple):
     eps: float
     max_sweeps: int
     tables: int = 1  # the fixed-law modes' foot tables (feet_row); 0: hjb_update directly
+    interp: int = INTERP_BILINEAR  # the HJI's foot interpolation (INTERP_ENO: the ENO quadratic)
 
 
 @nb.njit(cache=True, inline="always")
@@ -167,10 +171,12 @@ def near_discs(x1, x2, dx, discs):
 @nb.njit(cache=True, inline="always")
 def candidate(z, n1, n2, lo1, lo2, dx, x1, x2, f1, f2, j11, j12, j21, j22, k_self, lam, edge,
               far_slope,
-              discs, near):
+              discs, near, interp=INTERP_BILINEAR):
     """z of one control pair at (x1, x2): exp(-lam h) zI(foot), the foot the second-order step
     x + h f + h^2/2 J f (J = da/dx), h from `step_len`; a step entering a disc of `discs` ends
-    there (target: exp(-lam t_hit), avoid: 0). k_self >= 0 solves the node's own weight exactly."""
+    there (target: exp(-lam t_hit), avoid: 0). k_self >= 0 solves the node's own weight exactly
+    (bilinear); interp = INTERP_ENO reads zI as the ENO quadratic inside the box (the node's
+    own weight, <= 0.09 at a foot one cell away, is then iterated by the sweeps)."""
     g1 = j11 * f1 + j12 * f2
     g2 = j21 * f1 + j22 * f2
     h = step_len(dx, f1, f2, g1, g2)
@@ -185,8 +191,11 @@ def candidate(z, n1, n2, lo1, lo2, dx, x1, x2, f1, f2, j11, j12, j21, j22, k_sel
             return exp_neg(lam * s * h)
         if kind == AVOID:
             return 0.0
-    b_self, rest = foot_value(z, n1, n2, lo1, lo2, dx, p1, p2, k_self, edge, lam, far_slope)
     c = exp_neg(lam * h)
+    if interp == INTERP_ENO and p1 >= lo1 and p1 <= lo1 + (n1 - 1) * dx and p2 >= lo2 \
+            and p2 <= lo2 + (n2 - 1) * dx:
+        return c * eno_quadratic2(z, n1, n2, lo1, lo2, dx, dx, p1, p2)
+    b_self, rest = foot_value(z, n1, n2, lo1, lo2, dx, p1, p2, k_self, edge, lam, far_slope)
     if k_self < 0:
         return c * (b_self + rest)
     return solve_self(c, b_self, rest)
@@ -194,7 +203,7 @@ def candidate(z, n1, n2, lo1, lo2, dx, x1, x2, f1, f2, j11, j12, j21, j22, k_sel
 
 @nb.njit(cache=True)
 def hji_update(k, z, n1, n2, lo1, lo2, dx, fu, ja, ev, ev_scale, discs, lam, edge, far_slope,
-               ubest):
+               ubest, interp=INTERP_BILINEAR):
     """z at node k for the HJI in its upper form, V = min_u max_d (z = max_u min_d).
 
     Eq. 2.38 prints max_d min_u (the pursuer sees the evader's heading for the step). The upper
@@ -229,7 +238,7 @@ def hji_update(k, z, n1, n2, lo1, lo2, dx, fu, ja, ev, ev_scale, discs, lam, edg
         for jd in range(ev.shape[1]):
             cand = candidate(z, n1, n2, lo1, lo2, dx, x1, x2, a1 + ev_scale * ev[ke, jd, 0],
                              a2 + ev_scale * ev[ke, jd, 1], j11, j12, j21, j22, k, lam, edge,
-                             far_slope, discs, near)
+                             far_slope, discs, near, interp)
             if cand < worst_d:
                 worst_d = cand
                 if worst_d <= best_u:
@@ -283,7 +292,7 @@ def update_node(k, z, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs,
     if prm.mode == MODE_HJI:
         return hji_update(k, z, n1, n2, lo1, lo2, dx, fu, ja, ev, ev_scale, discs, prm.lam,
                           prm.edge,
-                          prm.far_slope, ubest)
+                          prm.far_slope, ubest, prm.interp)
     sense = 1 if prm.mode == MODE_REACH else -1
     return hjb_update(k, z, n1, n2, lo1, lo2, dx, h, fu, ev, ev_scale, prm.lam, prm.edge, sense)
 
@@ -435,6 +444,13 @@ def uses_tables(prm):
 
 
 @nb.njit(cache=True, inline="always")
+def reach_cells(prm):
+    """How many cells from a node its candidates read: 1 (a foot within one cell, bilinear), 2
+    for the ENO quadratic's 4 x 4 stencil."""
+    return 2 if prm.mode == MODE_HJI and prm.interp == INTERP_ENO else 1
+
+
+@nb.njit(cache=True, inline="always")
 def reads(slot, dep, m, di, dj):
     """Whether node m's value reads its neighbour at offset (di, dj) (no row yet: True)."""
     r = slot[m]
@@ -445,10 +461,10 @@ def reads(slot, dep, m, di, dj):
 
 @nb.njit(cache=True)
 def candidates_at(x1, x2, z, n1, n2, lo1, lo2, dx, fu_x, ja_x, ev_x, ev_scale, discs, lam, edge,
-                  far_slope):
+                  far_slope, interp=INTERP_BILINEAR):
     """All candidates z[iu, jd] at a continuous state (the feedback laws' one-step look-ahead,
     the same operator the solvers iterate): fu_x (n_u, 2) = a(x, u), ja_x (n_u, 2, 2) its
-    Jacobians, ev_x (n_d, 2) = e(x, d)."""
+    Jacobians, ev_x (n_d, 2) = e(x, d); interp: the solve's (ValueFunction.interp)."""
     near = near_discs(x1, x2, dx, discs)
     out = np.empty((fu_x.shape[0], ev_x.shape[0]))
     for iu in range(fu_x.shape[0]):
@@ -457,7 +473,7 @@ def candidates_at(x1, x2, z, n1, n2, lo1, lo2, dx, fu_x, ja_x, ev_x, ev_scale, d
                                     fu_x[iu, 0] + ev_scale * ev_x[jd, 0],
                                     fu_x[iu, 1] + ev_scale * ev_x[jd, 1], ja_x[iu, 0, 0],
                                     ja_x[iu, 0, 1], ja_x[iu, 1, 0], ja_x[iu, 1, 1], -1, lam,
-                                    edge, far_slope, discs, near)
+                                    edge, far_slope, discs, near, interp)
     return out
 
 
@@ -526,8 +542,9 @@ def fmsl(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm)
     ubest = np.full(nn, fu.shape[1] // 2, dtype=np.int64)
     touched = np.zeros(nn, dtype=np.uint8)
     accepted = np.zeros(nn, dtype=np.uint8)
-    keys = np.empty(8 * nn + 16)
-    items = np.empty(8 * nn + 16, dtype=np.int64)
+    nb_cells = (2 * reach_cells(prm) + 1) ** 2 - 1  # pushes per accepted node, at most
+    keys = np.empty(nb_cells * nn + 16)
+    items = np.empty(nb_cells * nn + 16, dtype=np.int64)
     size = 0
     tab = uses_tables(prm)
     slot, base, wts, bself, cc, dep = feet_alloc(nn, ev.shape[1], FEET_MIN_ROWS if tab else 1)
@@ -545,6 +562,7 @@ def fmsl(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm)
                 size = heap_push(keys, items, size, z[k], k)
     evals = 0
     imin, imax, jmin, jmax = n1, -1, n2, -1
+    rc = reach_cells(prm)
     while size > 0:
         key, k, size = heap_pop(keys, items, size)
         if accepted[k] == 1 or key < z[k]:
@@ -552,11 +570,11 @@ def fmsl(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm)
         accepted[k] = 1
         i = k // n2
         j = k - i * n2
-        for di in range(-1, 2):
+        for di in range(-rc, rc + 1):
             ii = i + di
             if ii < 0 or ii >= n1:
                 continue
-            for dj in range(-1, 2):
+            for dj in range(-rc, rc + 1):
                 jj = j + dj
                 if jj < 0 or jj >= n2:
                     continue
@@ -605,6 +623,7 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
     tab = uses_tables(prm)
     out_rest = 1.0 if prm.edge == EDGE_TARGET else 0.0
     sense = 1 if prm.mode == MODE_REACH else -1
+    rc = reach_cells(prm)
     for sweep in range(max_sweeps):
         any_dirty = False
         order = sweep % 4
@@ -639,11 +658,11 @@ def band_sweeps(z, touched, dirty, imin, imax, jmin, jmax, kind, n1, n2, lo1, lo
                     if 0 <= max_falls < fell:
                         return False, evals, fell
                 z[k] = cand
-                for di in range(-1, 2):
+                for di in range(-rc, rc + 1):
                     ii = i + di
                     if ii < 0 or ii >= n1:
                         continue
-                    for dj in range(-1, 2):
+                    for dj in range(-rc, rc + 1):
                         jj = j + dj
                         if jj < 0 or jj >= n2:
                             continue
@@ -746,13 +765,20 @@ def value_iteration(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, 
 
 
 @nb.njit(cache=True)
-def interp_z_many(z, n1, n2, lo1, lo2, dx, p1, p2, edge, lam, far_slope):
-    """Interpolated z at continuous points p1, p2 (same-shape arrays), the box edge as `edge`."""
+def interp_z_many(z, n1, n2, lo1, lo2, dx, p1, p2, edge, lam, far_slope, interp=INTERP_BILINEAR):
+    """Interpolated z at continuous points p1, p2 (same-shape arrays), the box edge as `edge`;
+    interp = INTERP_ENO: the ENO quadratic inside the box (as `candidate` reads it)."""
     out = np.empty(p1.shape)
     a1 = p1.reshape(-1)
     a2 = p2.reshape(-1)
     o = out.reshape(-1)
+    hi1 = lo1 + (n1 - 1) * dx
+    hi2 = lo2 + (n2 - 1) * dx
     for k in range(a1.shape[0]):
-        b_self, rest = foot_value(z, n1, n2, lo1, lo2, dx, a1[k], a2[k], -1, edge, lam, far_slope)
+        q1, q2 = a1[k], a2[k]
+        if interp == INTERP_ENO and q1 >= lo1 and q1 <= hi1 and q2 >= lo2 and q2 <= hi2:
+            o[k] = eno_quadratic2(z, n1, n2, lo1, lo2, dx, dx, q1, q2)
+            continue
+        b_self, rest = foot_value(z, n1, n2, lo1, lo2, dx, q1, q2, -1, edge, lam, far_slope)
         o[k] = b_self + rest
     return out

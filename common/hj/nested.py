@@ -48,7 +48,7 @@ import numpy as np
 from ..errors import InvalidParameter, SolverError
 from ..grid import Controls, Grid
 from . import kernels as K
-from .settings import Edge, Kind, Mode, SolverSettings
+from .settings import Edge, Interp, Kind, Mode, SolverSettings
 from .solvers import (LAM_SCALE, REACH_FACTOR, GameParams, ValueFunction, _chauffeur, _tables,
                       _z_to_v, default_horizon, disc_table, solve_hji, target_mask)
 
@@ -99,12 +99,12 @@ class NestedValue:
         return self.levels[0]
 
     def value(self, x) -> float:
-        """V* at a continuous state (bilinear in z, like the solvers read it)."""
+        """V* at a continuous state (z interpolated as the solve read it: ValueFunction.interp)."""
         vf = self.pick(x)
         g = vf.grid
         z = float(K.interp_z_many(vf.z, g.n1, g.n2, g.lo1, g.lo2, g.dx,
                                   np.array([float(x[0])]), np.array([float(x[1])]),
-                                  K.EDGE_FARFIELD, vf.lam, 0.0)[0])
+                                  K.EDGE_FARFIELD, vf.lam, 0.0, vf.interp)[0])
         return -math.log(z) / vf.lam if z > 0.0 else math.inf
 
     def as_dict(self) -> dict:
@@ -118,9 +118,10 @@ def value_at(vstar, x) -> ValueFunction:
     return vstar.pick(x) if isinstance(vstar, NestedValue) else vstar
 
 
-def _interp(z: np.ndarray, g: Grid, p1: np.ndarray, p2: np.ndarray, lam: float) -> np.ndarray:
+def _interp(z: np.ndarray, g: Grid, p1: np.ndarray, p2: np.ndarray, lam: float,
+            interp: int) -> np.ndarray:
     return K.interp_z_many(z, g.n1, g.n2, g.lo1, g.lo2, g.dx, np.ascontiguousarray(p1),
-                           np.ascontiguousarray(p2), K.EDGE_FARFIELD, lam, 0.0)
+                           np.ascontiguousarray(p2), K.EDGE_FARFIELD, lam, 0.0, interp)
 
 
 class _Part:
@@ -142,7 +143,7 @@ class _Part:
         far = 1.0 / (game.vp - game.ve)
         s = settings
         self.prm = K.KernelParams(int(Mode.HJI), int(Edge.FARFIELD), s.lam, far, s.z_cap,
-                                  float(s.tolerance), int(s.max_sweeps))
+                                  float(s.tolerance), int(s.max_sweeps), 1, int(s.interp))
         x1, x2 = grid.mesh()
         self.x1, self.x2 = x1.reshape(-1), x2.reshape(-1)
         self.z = np.where(target, 1.0, 0.0)
@@ -179,12 +180,13 @@ class _Part:
         nn = self.z.size
         ubest = np.full(nn, fu.shape[1] // 2, dtype=np.int64)
         touched = np.ones(nn, dtype=np.uint8)
-        ch = self.changed.reshape(g.n1, g.n2)
-        near = ch.copy()
-        near[1:, :] |= ch[:-1, :]
-        near[:-1, :] |= ch[1:, :]
-        near[:, 1:] |= near[:, :-1].copy()
-        near[:, :-1] |= near[:, 1:].copy()
+        near = self.changed.reshape(g.n1, g.n2).copy()
+        for _ in range(K.reach_cells(self.prm)):  # the nodes whose candidates read a changed one
+            ch = near.copy()
+            near[1:, :] |= ch[:-1, :]
+            near[:-1, :] |= ch[1:, :]
+            near[:, 1:] |= near[:, :-1].copy()
+            near[:, :-1] |= near[:, 1:].copy()
         dirty = np.ascontiguousarray((near.reshape(-1) & (self.kind == Kind.FREE))
                                      .astype(np.uint8))
         self.changed[:] = False
@@ -216,19 +218,22 @@ class _Part:
         V = _z_to_v(self.z, s.lam, (g.n1, g.n2))
         V[V > s.horizon] = np.inf
         return ValueFunction(g, V, int(self.touched.sum()), self.evals, method, seconds,
-                             s.horizon, s.lam, self.z.copy(), self.touched.copy())
+                             s.horizon, s.lam, self.z.copy(), self.touched.copy(),
+                             interp=int(s.interp))
 
 
 def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
                      overlap: float = DEFAULT_OVERLAP, tol: float = DEFAULT_TOL,
                      max_rounds: int = MAX_ROUNDS, eps: float | None = None,
                      reach: float = REACH_FACTOR, on_round=None,
-                     start: str = "fine") -> NestedValue:
+                     start: str = "fine", interp: Interp = Interp.BILINEAR) -> NestedValue:
     """V* (solve_hji's problem: same operator, lam, horizon and controls) on the nested square
     grids `grids` (coarse to fine, each inside the one before), coupled by Schwarz rounds
     (module docstring). on_round(k, dv) after each round (dv: the largest change of held data,
     seconds). start: "fine" (round 1 from the finest grid, its ring absorbing) or "coarse"
     (each grid cold from the outermost in, its ring at the grid outside; module docstring).
+    interp: the foot interpolation on every grid and of the data passed between them
+    (settings.Interp; Ch. 4's V* needs the ENO quadratic: sim/games/fuzzy.VSTAR_INTERP).
 
     reach: nodes are propagated while V < reach * horizon (solve_hji: REACH_FACTOR = 10); values
     beyond are cut to z = 0. Round 1 solves the finest grid with its ring absorbing, so states
@@ -258,7 +263,8 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
     if not reach >= 1.0:
         raise InvalidParameter(f"reach must be >= 1 horizon, got {reach!r}")
     settings = SolverSettings(Mode.HJI, Edge.FARFIELD, horizon, LAM_SCALE, reach,
-                              1.0 / (game.vp - game.ve), "fmsl", eps)
+                              1.0 / (game.vp - game.ve), "fmsl", eps, interp=interp)
+    interp = int(settings.interp)
     parts = []
     for k, g in enumerate(grids):
         X1, X2 = g.mesh()
@@ -277,7 +283,7 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
         for k, f in enumerate(parts):
             if k > 0:
                 c, ring = parts[k - 1], _ring(grids[k])
-                f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam), ring)
+                f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam, interp), ring)
             f.cold(held_free=True)
     rounds = 0
     for rounds in range(1, max_rounds + 1):
@@ -288,12 +294,13 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
             inner = c.held & (np.maximum(np.abs(c.x1), np.abs(c.x2)) < grids[k].bound - 1e-9)
             if k > 0:
                 inner &= ~_ring(grids[k])
-            dv = max(dv, c.set_held(_interp(f.z, f.grid, c.x1[inner], c.x2[inner], lam), inner))
+            dv = max(dv, c.set_held(_interp(f.z, f.grid, c.x1[inner], c.x2[inner], lam, interp),
+                                    inner))
             c.sweep()
         for k in range(1, len(parts)):  # coarse -> fine: the rings
             c, f = parts[k - 1], parts[k]
             ring = _ring(grids[k])
-            dv = max(dv, f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam), ring))
+            dv = max(dv, f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam, interp), ring))
             f.sweep()
         history.append((dv, time.perf_counter() - tr))
         if on_round is not None:

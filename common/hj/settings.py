@@ -40,6 +40,18 @@ class Kind(IntEnum):
     FIXED = 3  # z given and kept (held data of a nested grid, common/hj/nested)
 
 
+class Interp(IntEnum):
+    """How the HJI's semi-Lagrangian step reads z at its foot point (kernels.candidate)."""
+
+    BILINEAR = 1  # common/interp.bilinear_split2: every solver's default
+    # common/interp.eno_quadratic2, the ENO quadratic (second order, the chord at a kink or a
+    # jump): a jump of V (a barrier) is smeared over fewer cells along a path of many steps.
+    # Ch. 4's V* (l = 0.15, just above Isaacs' 0.128) needs it: its capture channel is 0.044
+    # wide at x2 = r ve / vp = 0.5, which the bilinear's smearing closes down to dx 0.0008
+    # (README, Ch. 4).
+    ENO = 2
+
+
 @dataclass(frozen=True)
 class SolverSettings:
     """Everything a solve needs besides the dynamics, the grid and the node kinds.
@@ -49,7 +61,8 @@ class SolverSettings:
     reach_factor: nodes are propagated while V < reach_factor * horizon;
     far_slope: dV/d|x| outside the box for Edge.FARFIELD (0 disables it);
     eps: stopping tolerance in seconds (None: DEFAULT_EPS of the method);
-    max_sweeps: bound on sweeps (fmsl: band sweeps after the march; classic: grid sweeps).
+    max_sweeps: bound on sweeps (fmsl: band sweeps after the march; classic: grid sweeps);
+    interp: the HJI's foot interpolation (Interp).
     """
 
     mode: Mode
@@ -61,6 +74,7 @@ class SolverSettings:
     method: str = "fmsl"
     eps: float | None = None
     max_sweeps: int = 20000
+    interp: Interp = Interp.BILINEAR
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -73,6 +87,12 @@ class SolverSettings:
             raise InvalidParameter(f"lam_scale must be positive, got {self.lam_scale!r}")
         object.__setattr__(self, "mode", Mode(self.mode))
         object.__setattr__(self, "edge", Edge(self.edge))
+        try:
+            object.__setattr__(self, "interp", Interp(self.interp))
+        except ValueError:
+            raise InvalidParameter(
+                f"interp must be one of {', '.join(m.name.lower() for m in Interp)}, "
+                f"got {self.interp!r}") from None
 
     @property
     def lam(self) -> float:

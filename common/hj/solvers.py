@@ -34,7 +34,7 @@ from ..dynamics.chauffeur import Chauffeur
 from ..errors import InvalidParameter, SolverError
 from ..grid import Controls, Grid
 from . import kernels as K
-from .settings import METHODS, Edge, Kind, Mode, SolverSettings
+from .settings import METHODS, Edge, Interp, Kind, Mode, SolverSettings
 
 __all__ = ["METHODS", "ValueFunction", "solve", "solve_hji", "solve_hjb"]
 
@@ -66,6 +66,8 @@ class ValueFunction:
     touched: np.ndarray | None = field(default=None, repr=False)
     warm: bool = False  # solved from a given start (fmsl_from) rather than cold
     falls: int = 0  # warm: values that fell below the start on the way (kernels.fmsl_from)
+    interp: int = int(Interp.BILINEAR)  # the foot interpolation of the solve (settings.Interp):
+    #                                     the feedback laws read V* with the same one
 
     @property
     def finite(self) -> np.ndarray:
@@ -236,7 +238,8 @@ def solve(dyn: GridDynamics, grid: Grid, kind: np.ndarray, settings: SolverSetti
     lam = settings.lam
     eps = settings.tolerance
     prm = K.KernelParams(int(settings.mode), int(settings.edge), lam, float(settings.far_slope),
-                         settings.z_cap, float(eps), int(settings.max_sweeps), int(FOOT_TABLES))
+                         settings.z_cap, float(eps), int(settings.max_sweeps), int(FOOT_TABLES),
+                         int(settings.interp))
     kind_flat = np.ascontiguousarray(kind.reshape(-1), dtype=np.int8)
     if fixed is None:
         if (kind_flat == Kind.FIXED).any():
@@ -272,7 +275,7 @@ def solve(dyn: GridDynamics, grid: Grid, kind: np.ndarray, settings: SolverSetti
     V = _z_to_v(z, lam, (n1, n2))
     V[V > settings.horizon] = np.inf
     return ValueFunction(grid, V, nodes, iters, settings.method, seconds, settings.horizon, lam,
-                         z, touched, warm, falls)
+                         z, touched, warm, falls, interp=int(settings.interp))
 
 
 def _z_to_v(z: np.ndarray, lam: float, shape: tuple[int, int]) -> np.ndarray:
@@ -297,12 +300,13 @@ def _chauffeur_cached(vp: float, ve: float, r: float, controls: Controls,
 
 def solve_hji(game: GameParams, grid: Grid, controls: Controls = Controls(),
               method: str = "fmsl", horizon: float | None = None, eps: float | None = None,
-              max_sweeps: int = 20000) -> ValueFunction:
+              max_sweeps: int = 20000, interp: Interp = Interp.BILINEAR) -> ValueFunction:
     """V* of the time-optimal game (Eq. 5.4-5.6) in the upper form min_u max_d of its discrete
     Eq. 2.38/2.39 (kernels.hji_update says why not the printed max_d min_u). The capture disc
     |x| <= l is held exactly (kernels.candidate), its nodes are the target nodes.
 
-    Needs vp > ve: the box edge extrapolates V with the far-field slope 1/(vp - ve)."""
+    Needs vp > ve: the box edge extrapolates V with the far-field slope 1/(vp - ve). interp:
+    the foot interpolation (settings.Interp)."""
     if not game.vp > game.ve:
         raise InvalidParameter(
             f"the HJI needs vp > ve (far-field slope 1/(vp - ve)); got vp={game.vp}, ve={game.ve}")
@@ -310,7 +314,7 @@ def solve_hji(game: GameParams, grid: Grid, controls: Controls = Controls(),
     h = default_horizon(game, grid) if horizon is None else horizon
     far_slope = 1.0 / (game.vp - game.ve) if game.vp > game.ve else 0.0
     settings = SolverSettings(Mode.HJI, Edge.FARFIELD, h, LAM_SCALE, REACH_FACTOR, far_slope,
-                              method, eps, max_sweeps)
+                              method, eps, max_sweeps, interp)
     return solve(_chauffeur(game, controls), grid, kind, settings,
                  discs=((0.0, 0.0, game.l, Kind.TARGET),))
 

@@ -53,7 +53,7 @@ def _foot_z(x: np.ndarray, vstar: ValueFunction | NestedValue, game: Game,
     return K.candidates_at(float(x[0]), float(x[1]), vf.z, g.n1, g.n2, g.lo1, g.lo2, g.dx, fu, ja,
                            np.ascontiguousarray(ev[0], dtype=np.float64), float(scale),
                            disc_table(((0.0, 0.0, game.l, Kind.TARGET),)), vf.lam,
-                           K.EDGE_FARFIELD, far)
+                           K.EDGE_FARFIELD, far, vf.interp)  # as the solve read z
 
 
 def _jacobian(dyn, x1: np.ndarray, x2: np.ndarray, u: np.ndarray, bound: float) -> np.ndarray:
