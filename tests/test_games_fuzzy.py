@@ -147,15 +147,44 @@ def test_cli_fuzzy(tmp_path):
     assert (out / "fig4_3.png").exists() and (out / "fig4_4.png").exists()
 
 
+def _channel_v_star(dx: float, interp) -> tuple:
+    """The direct-capture channel ahead of the disc alone: the HJI of the experiment (its lam,
+    horizon, controls, the exact disc) on the box [-0.2, 0.2] x [-0.2, 1.3] at spacing dx, its
+    outer three rings held at V = 15 s (leaving the box = the long way round, ~10-15 s)."""
+    import math as m
+
+    from swerve.common.grid import BoxGrid
+    from swerve.common.hj import solvers as H
+    from swerve.common.hj.settings import Edge, Kind, Mode, SolverSettings
+    g = BoxGrid(int(round(0.4 / dx)) + 1, int(round(1.5 / dx)) + 1, -0.2, -0.2, dx)
+    X1, X2 = g.mesh()
+    kind = np.where(X1 ** 2 + X2 ** 2 <= S.GAME.l ** 2 + 1e-12, Kind.TARGET, Kind.FREE)
+    ring = np.zeros(kind.shape, dtype=bool)
+    ring[:3] = ring[-3:] = True
+    ring[:, :3] = ring[:, -3:] = True
+    kind = np.where(ring, Kind.FIXED, kind).astype(np.int8)
+    st = SolverSettings(Mode.HJI, Edge.FARFIELD, H.default_horizon(S.GAME, S.VSTAR_LEVELS[0]),
+                        H.LAM_SCALE, S.VSTAR_REACH, 1.0, interp=interp)
+    vf = H.solve(H._chauffeur(S.GAME, S.CONTROLS), g, kind, st,
+                 discs=((0.0, 0.0, S.GAME.l, Kind.TARGET),),
+                 fixed=np.where(ring, m.exp(-st.lam * 15.0), 0.0))
+    return g, vf
+
+
 @pytest.mark.slow
 def test_v_star_of_the_experiment_resolves_the_capture_channel():
-    """Sec. 4.4's l = 0.15 lies just above Isaacs' threshold (0.128 at g = 0.5). The experiment's
-    V* (nested grids, dx 0.00625 in [-1.25, 1.25]^2) is finite on every node of every grid and
-    keeps the direct-capture channel ahead of the disc open: on the axis it is within 0.05 s of
-    the universal line (x2 - l) / (vp - ve) at 0.3 (0.178 s measured) and under 3 s at 1 (2.40 s;
-    one uniform grid, dx 0.1 on [-10, 10]^2: 18.1 s)."""
-    vf = S.nested_value()
-    assert [v.grid.dx for v in vf.levels] == pytest.approx([0.2, 0.025, 0.00625])
-    assert all(v.finite.all() for v in vf.levels)
-    assert vf.value((0.0, 0.3)) == pytest.approx(0.15, abs=0.05)
-    assert vf.value((0.0, 1.0)) < 3.0
+    """Sec. 4.4's l = 0.15 lies just above Isaacs' threshold (0.128 at g = 0.5): the channel of
+    direct capture ahead of the disc is 0.044 wide at its neck, x2 = r ve / vp = 0.5 (the
+    barriers from the disc's ends of the usable part). The experiment's operator (the ENO foot
+    interpolation, sim/games/fuzzy.VSTAR_INTERP) keeps it open at dx 0.003125: on the axis V*
+    is the universal line (x2 - l) / (vp - ve) to 0.01 s (measured: within 0.002 s at 0.3 ..
+    1). The bilinear on the same box smears it shut (measured 0.48 s at 0.4, 1.57 s at 1: the
+    long way round leaks in). ~25 s CPU, where the experiment's whole nested V* (README, Ch. 4;
+    its finest level dx 0.00625, V*(0, 1) 1.24 s) took 371 s in this test before."""
+    from swerve.common.hj.settings import Interp
+    assert S.VSTAR_INTERP == Interp.ENO
+    for interp, ok in ((S.VSTAR_INTERP, True), (Interp.BILINEAR, False)):
+        g, vf = _channel_v_star(0.003125, interp)
+        err = [abs(g.interpolate(vf.V, np.array([0.0, x2])) - (x2 - S.GAME.l)
+                   / (S.GAME.vp - S.GAME.ve)) for x2 in (0.3, 0.4, 0.6, 1.0)]
+        assert (max(err) < 0.01) is ok, (interp, err)

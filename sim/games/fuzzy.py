@@ -21,6 +21,7 @@ from ...common.errors import InvalidParameter
 from ...common.games import fuzzy as F
 from ...common.grid import Controls, Grid
 from ...common.hj.nested import NestedValue, solve_hji_nested
+from ...common.hj.settings import Interp
 from ...common.hj.solvers import ValueFunction, solve_hji
 from ...common.pursuit.feedback import evader_heading
 from ...common.pursuit.game import Game, Pose, evader_step, pursuer_step, to_reduced
@@ -35,6 +36,10 @@ GRID = Grid(201, 10.0)
 # table of tests/bench/bench_fuzzy_vstar.py)
 VSTAR_LEVELS = (Grid(101, 10.0), Grid(201, 2.5), Grid(401, 1.25))  # dx 0.2 / 0.025 / 0.00625
 VSTAR_REACH = 200.0  # horizons kept in the nested solve: the thin channel needs it (nested's doc)
+# The foot interpolation of the nested solve: the ENO quadratic (settings.Interp). The capture
+# channel's neck (0.044 wide at x2 = 0.5) is smeared shut by the bilinear down to dx 0.0008
+# (README, Ch. 4: the convergence table, tests/bench/bench_fuzzy_vstar.py)
+VSTAR_INTERP = Interp.ENO
 CONTROLS = Controls()
 DT = 0.05          # control period (s)
 SUBSTEPS = 5       # capture tested every 0.01 s (closing speed <= 3: 0.03 per sub-step)
@@ -46,9 +51,11 @@ def value_function(game: Game = GAME, grid: Grid = GRID) -> ValueFunction:
     return solve_hji(game, grid, CONTROLS)
 
 
-def nested_value(game: Game = GAME, levels=VSTAR_LEVELS, on_round=None) -> NestedValue:
-    """V* on the nested grids `levels` (common/hj/nested)."""
-    return solve_hji_nested(game, levels, CONTROLS, reach=VSTAR_REACH, on_round=on_round)
+def nested_value(game: Game = GAME, levels=VSTAR_LEVELS, on_round=None,
+                 interp: Interp = VSTAR_INTERP) -> NestedValue:
+    """V* on the nested grids `levels` (common/hj/nested), the foot interpolation `interp`."""
+    return solve_hji_nested(game, levels, CONTROLS, reach=VSTAR_REACH, on_round=on_round,
+                            interp=interp)
 
 
 def _at(vf, x) -> ValueFunction:
@@ -63,7 +70,7 @@ def describe_v_star(vf: ValueFunction | NestedValue, solve_s: float) -> dict:
     """fuzzy.json's v_star: the grid(s), V* at V_POINTS, the finite share per grid."""
     levels = vf.levels if isinstance(vf, NestedValue) else (vf,)
     out = {"grids": [dict(v.grid.as_dict(), dx=v.grid.dx) for v in levels],
-           "solve_s": round(solve_s, 1),
+           "solve_s": round(solve_s, 1), "interp": Interp(levels[0].interp).name.lower(),
            "finite_fraction": [float(v.finite.mean()) for v in levels],
            "kruzkov_positive_fraction": [float((v.z > 0).mean()) for v in levels]}
     for x in V_POINTS:
