@@ -300,7 +300,8 @@ def solve_hji_nested(game: GameParams, grids, controls: Controls = Controls(),
         for k in range(1, len(parts)):  # coarse -> fine: the rings
             c, f = parts[k - 1], parts[k]
             ring = _ring(grids[k])
-            dv = max(dv, f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam, interp), ring))
+            dv = max(dv, f.set_held(_interp(c.z, c.grid, f.x1[ring], f.x2[ring], lam, interp),
+                                    ring))
             f.sweep()
         history.append((dv, time.perf_counter() - tr))
         if on_round is not None:
