@@ -1,4 +1,8 @@
 import os
+import sys
+import threading
+import time
+import traceback
 
 import pytest
 
@@ -49,3 +53,40 @@ def pytest_collection_modifyitems(config, items):
         realtime = item.get_closest_marker("e2e") is not None and \
             item.get_closest_marker("slow") is None
         item.add_marker(pytest.mark.xdist_group("realtime" if realtime else item.path.name))
+
+
+# How long the session's end waits for threads a test left running (below).
+LEFT_THREADS_WAIT_S = 15.0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config._swerve_exitstatus = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """A test that leaves a non-daemon thread running would keep the interpreter from exiting
+    after the summary (Python joins such threads before it exits): `make test` -- and CI --
+    would hang with every test passed. Wait for them LEFT_THREADS_WAIT_S, then name each one
+    left, with its stack, on stderr, and exit with the session's status (a leak is reported,
+    never a hang)."""
+    if hasattr(config, "workerinput"):  # an xdist worker: its controller reports
+        return
+    deadline = time.monotonic() + LEFT_THREADS_WAIT_S
+    left = [t for t in threading.enumerate()
+            if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    for t in left:
+        t.join(max(0.0, deadline - time.monotonic()))
+    left = [t for t in left if t.is_alive()]
+    if not left:
+        return
+    frames = sys._current_frames()
+    err = sys.__stderr__
+    err.write(f"tests/conftest: {len(left)} non-daemon thread(s) still running "
+              f"{LEFT_THREADS_WAIT_S:.0f} s after the session; exiting without them:\n")
+    for t in left:
+        stack = "".join(traceback.format_stack(frames[t.ident])) if t.ident in frames else ""
+        err.write(f"--- thread {t.name!r} (target {getattr(t, '_target', None)!r})\n{stack}")
+    err.flush()
+    sys.stdout.flush()
+    os._exit(getattr(config, "_swerve_exitstatus", 1))
