@@ -25,6 +25,7 @@ def grid51() -> Grid:
     return Grid(51, 10.0)
 
 
+@pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist: `-p no:xdist` still runs
 def pytest_xdist_auto_num_workers(config):
     """`-n auto` (pyproject addopts) gives a run that leaves the multi-process tests out (a `-m`
     expression with `not e2e`: the fast tier) two pytest-xdist workers, and every other run

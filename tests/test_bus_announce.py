@@ -75,11 +75,13 @@ def test_a_pursuit_service_is_alive_only_after_it_subscribed(service, monkeypatc
 
     mod = importlib.import_module(f"swerve.services.pursuit.{service}")
     calls = []
+    made = []  # the service's own buses: closed below (their callback threads block exit)
 
     class Watched(Bus):
         def __init__(self, name, game, config, announce=True):
             calls.append(("init", announce))
             super().__init__(name, game, config, announce=announce)
+            made.append(self)
 
         def subscribe(self, topic, on_msg):
             calls.append(("subscribe", topic))
@@ -98,6 +100,8 @@ def test_a_pursuit_service_is_alive_only_after_it_subscribed(service, monkeypatc
         with pytest.raises(_Announced):
             mod.run(cfg, threading.Event())
     finally:
+        for bus in made:
+            bus.close()
         router.close()
     assert calls[0] == ("init", False)
     assert calls[-1] == ("announce",)
