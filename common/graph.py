@@ -137,6 +137,14 @@ class ScenarioSchema:
     nodes: tuple  # every node name the scenario needs, once each
     optional: tuple = ()  # node names it may have, at most once each
 
+    def default(self, name: str) -> object:
+        """The default of a game-wide or node parameter (every parameter is declared once, here;
+        a batch run takes its defaults from the same table as the live run)."""
+        for prm in self.params + tuple(p for k in self.kinds.values() for p in k.params):
+            if prm.name == name:
+                return prm.default
+        raise KeyError(name)
+
     def kind_of(self, node: str) -> tuple[NodeKind, str | None] | None:
         for pattern, kind in self.kinds.items():
             if "{robot}" in pattern:

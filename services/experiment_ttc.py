@@ -36,15 +36,7 @@ NAME = "time-to-capture"
 VERSION = 1
 
 
-def _default(name: str):
-    for prm in PURSUIT.params:
-        if prm.name == name:
-            return prm.default
-    for kind in PURSUIT.kinds.values():
-        for prm in kind.params:
-            if prm.name == name:
-                return prm.default
-    raise KeyError(name)
+_default = PURSUIT.default  # the live run's parameter table (common/graph)
 
 
 def _int(lo: int, hi: int):
@@ -100,7 +92,7 @@ def _build() -> argparse.ArgumentParser:
     p.add_argument("--evader-grid", type=_int(11, 401), default=int(_default("evader_grid")),
                    help="nodes per axis of V* (the evader, and the pursuer in case i); "
                         "refined near the capture disc (common/hj/nested.solve_hji_refined)")
-    p.add_argument("--t-max", type=_positive, default=60.0,
+    p.add_argument("--t-max", type=_positive, default=float(_default("time_limit")),
                    help="game length bound (s): not captured by then counts as inf")
     p.add_argument("--update-latency", type=_latency, default="model",
                    help="model (a per-v_hat table of this machine's update time, stored in "
@@ -264,12 +256,7 @@ def _run(args) -> int:
 
     t_start = time.perf_counter()
     quantum = T.VHAT_QUANTUM if args.vhat_quantum is None else args.vhat_quantum
-    p = T.TTCParams(vp=float(_default("vp")), ve=float(_default("ve")), r=float(_default("r")),
-                    l=float(_default("l")), bound=float(_default("bound")),
-                    dT=float(_default("dT")), zeta=float(_default("zeta")),
-                    kf_gamma=float(_default("kf_gamma")), kf_lambda=float(_default("kf_lambda")),
-                    ve_tau_s=float(_default("ve_tau_s")), substeps=int(_default("substeps")),
-                    grid=args.grid, evader_grid=args.evader_grid, t_max=args.t_max,
+    p = T.TTCParams(grid=args.grid, evader_grid=args.evader_grid, t_max=args.t_max,
                     seed=args.seed, vhat_quantum=quantum, latency=args.update_latency)
     game = p.game()
     vf = cached_value(game, Grid(p.evader_grid, p.bound), Controls(), Path(args.cache).expanduser())

@@ -38,6 +38,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..common.errors import InvalidParameter
+from ..common.graph import PURSUIT
 from ..common.grid import Controls, Grid
 from ..common.hj.nested import NestedValue
 from ..common.hj.solvers import ValueFunction
@@ -52,25 +53,28 @@ CASES = ("i", "ip", "ii", "iii")
 VHAT_QUANTUM = VE_HAT_QUANTUM  # the declared quantum of the memo, the services' (0: exact v_hat)
 
 
+_DEFAULT = PURSUIT.default  # the live run's parameter table (common/graph)
+
+
 @dataclass(frozen=True)
 class TTCParams:
     """Sec. 6.4's game and the batch's own settings (every one stored with the results)."""
 
-    vp: float = 2.0
-    ve: float = 1.0
-    r: float = 1.0
-    l: float = 0.75
-    bound: float = 10.0
-    dT: float = 0.1
-    zeta: float = 0.3
-    kf_gamma: float = 10.0
-    kf_lambda: float = 40.0
-    ve_tau_s: float = 1.0
-    substeps: int = 4
-    grid: int = 51
-    evader_grid: int = 101
-    t_max: float = 60.0
-    seed: int = 0
+    vp: float = _DEFAULT("vp")
+    ve: float = _DEFAULT("ve")
+    r: float = _DEFAULT("r")
+    l: float = _DEFAULT("l")
+    bound: float = _DEFAULT("bound")
+    dT: float = _DEFAULT("dT")
+    zeta: float = _DEFAULT("zeta")
+    kf_gamma: float = _DEFAULT("kf_gamma")
+    kf_lambda: float = _DEFAULT("kf_lambda")
+    ve_tau_s: float = _DEFAULT("ve_tau_s")
+    substeps: int = _DEFAULT("substeps")
+    grid: int = _DEFAULT("grid")
+    evader_grid: int = _DEFAULT("evader_grid")
+    t_max: float = _DEFAULT("time_limit")
+    seed: int = _DEFAULT("seed")
     vhat_quantum: float = VHAT_QUANTUM
     latency: str = "model"  # "model", "measured" or a number of seconds as text
     latency_table: tuple = field(default=())  # ((v_hat, seconds), ...) for "model"
