@@ -1,4 +1,5 @@
 import os
+import socket
 import sys
 import threading
 import time
@@ -36,6 +37,18 @@ def pytest_xdist_auto_num_workers(config):
     if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
         return None
     return min(2, os.cpu_count() or 1) if "not e2e" in (config.getoption("markexpr") or "") else 0
+
+
+@pytest.hookimpl(trylast=True)  # after pytest-rerunfailures' own configure made its db
+def pytest_configure(config):
+    """Under pytest-xdist, pytest-rerunfailures asks the controller over a TCP socket before each
+    test (a `get`, answered) and tells it after (a `set`, not answered): the next test's `get`
+    then waits in Nagle's algorithm for the delayed ACK of that `set`, 40 ms on Linux -- ~45 ms
+    of every fast-tier test (test_messages' 299 tests: 17.6 s on two workers, 2.3 s in one
+    process). TCP_NODELAY sends each request at once."""
+    sock = getattr(getattr(config, "failures_db", None), "sock", None)
+    if hasattr(config, "workerinput") and isinstance(sock, socket.socket):
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 
 
 @pytest.hookimpl(tryfirst=True)  # before -m deselects

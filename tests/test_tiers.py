@@ -64,3 +64,20 @@ def test_only_a_run_without_the_e2e_tests_gets_two_workers(monkeypatch):
     assert [workers(_Config(m)) for m in ("", "e2e", "slow", "e2e or slow")] == [0, 0, 0, 0]
     monkeypatch.setenv("PYTEST_XDIST_AUTO_NUM_WORKERS", "1")
     assert workers(_Config("")) is None  # xdist's own rule: the variable decides
+
+
+def test_the_xdist_workers_rerun_requests_are_sent_at_once(pytester):
+    """pytest-rerunfailures' requests from an xdist worker to its controller go out with
+    TCP_NODELAY (tests/conftest.pytest_configure): without it each test waited ~40 ms for a
+    delayed ACK. A test in a worker reads its own socket's option."""
+    pytester.makeconftest("import socket\n\nimport pytest\n\n\n"
+                          + inspect.getsource(conftest.pytest_configure))
+    pytester.makepyfile("""
+        import socket
+
+        def test_nodelay(request):
+            sock = request.config.failures_db.sock
+            assert sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY)
+    """)
+    result = pytester.runpytest_subprocess("-n", "1", "--reruns", "1")
+    result.assert_outcomes(passed=1)
