@@ -299,7 +299,8 @@ def _run(args) -> int:
             draw_diff(x0, ttc["ii"] - ttc["i"], game, p, out / "diff.png", "t_ii - t_i (s)")
         if "i" in ttc:
             draw_vstar(x0, ttc["i"], vstar, game, p, out / "i_vs_vstar.png")
-    parts = ", ".join(f"{c} {summ['captured_pct'][c]:.1f}%" for c in args.cases)
+    parts = ", ".join(f"{c} -" if (pct := summ["captured_pct"][c]) is None else f"{c} {pct:.1f}%"
+                      for c in args.cases)  # None: interrupted before the first game ended
     l1s = ", ".join(f"{k[3:-4]} {v:.1f}%" for k, v in summ.items()
                     if k.startswith("l1_") and k.endswith("_pct") and v is not None)
     print(f"{summ['games']} games{'' if complete else ' (incomplete)'} in "

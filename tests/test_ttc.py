@@ -265,6 +265,26 @@ def test_ctrl_c_keeps_the_games_done(tmp_path, vf, cache):
     assert "interrupted" in err
 
 
+def test_an_interrupt_before_the_first_game_is_exit_130_not_a_traceback(tmp_path, vf, cache,
+                                                                        monkeypatch):
+    """Ctrl-C before any game ended: the files hold 0 games and the last line says so (the
+    summary's captured_pct is None then; its %-format raised TypeError, a traceback and exit 1
+    -- seen on a SIGTERM to a starting batch)."""
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+        yield  # a generator, like run_games
+
+    monkeypatch.setattr(T, "run_games", interrupted)
+    r = run_cli(["experiment", "time-to-capture", "--games", "5", "--grid", str(GRID),
+                 "--evader-grid", str(EVADER_GRID), "--t-max", str(T_MAX), "--cache", str(cache),
+                 "--out", str(tmp_path / "o")])
+    assert r.returncode == 130, r.stderr
+    assert "keeping 0 games" in r.stderr and "Traceback" not in r.stderr
+    assert "0 games (incomplete)" in r.stdout and "captured: i -" in r.stdout
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["games"] == 0 and s["complete"] is False
+
+
 def test_a_run_in_process_gives_back_the_signal_handlers(tmp_path, vf, cache):
     """Called as a library (the test suite's process), the run installs its SIGINT/SIGTERM
     handlers for its own time only: left behind, the SIGTERM one was inherited by workers
