@@ -35,6 +35,9 @@ import threading
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).parents[1]))
+from helpers import wait_until  # noqa: E402  (the tests' bounded poll)
+
 OUT = Path(__file__).parent / "out"
 PURSUIT = ("plant", "pursuer", "control-update", "evader")
 LEFT_TURN = ("world-evader", "world-pursuer", "irobot-evader", "irobot-pursuer", "lt-evader",
@@ -163,15 +166,6 @@ class Monitor:
         self.session.close()
 
 
-def _wait(cond, timeout: float, period: float = 0.05) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(period)
-    return False
-
-
 def _pids(run_dir: Path) -> dict:
     try:
         return json.loads((run_dir / "pids.json").read_text())
@@ -255,7 +249,7 @@ def one_run(scenario: str, target: str, fault: str, at: float, speedup: float,
                                 cwd=tmp)
     mon = None
     try:
-        if not _wait(lambda: (run_dir / "bus.json").exists(), 60):
+        if not wait_until(lambda: (run_dir / "bus.json").exists(), 60):
             row["outcome"] = "no bus.json"
             return row
         mon = Monitor(run_dir)
@@ -286,7 +280,7 @@ def one_run(scenario: str, target: str, fault: str, at: float, speedup: float,
             victims = [pids[n] for n in pids]
             t0 = time.monotonic()
             launcher.send_signal(signal.SIGKILL)
-            _wait(lambda: not any(_alive(p) for p in victims), 10)
+            wait_until(lambda: not any(_alive(p) for p in victims), 10)
             left = [p for p in victims if _alive(p)]
             row["services_outlived_s"] = (None if left else round(time.monotonic() - t0, 2))
             row["orphans_after_10s"] = len(left)
@@ -301,7 +295,7 @@ def one_run(scenario: str, target: str, fault: str, at: float, speedup: float,
                     os.kill(pid, signal.SIGCONT)
                 except ProcessLookupError:
                     pass  # the supervisor killed the frozen process
-            _wait(lambda: _pids(run_dir).get(target) not in (None, pid) and
+            wait_until(lambda: _pids(run_dir).get(target) not in (None, pid) and
                   mon.first_alive_change(name, True, t0) is not None, 30)
             lost = mon.first_alive_change(name, False, t0)
             back = mon.first_alive_change(name, True, t0)
