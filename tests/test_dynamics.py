@@ -93,6 +93,21 @@ def test_a_second_system_satisfies_the_protocol():
     assert isinstance(Chauffeur(2.0, 1.0, 1.0), GridDynamics)
 
 
+def test_every_system_hands_the_kernels_one_numba_type():
+    """The kernels are compiled per argument type, and a read-only array is a type of its own:
+    the HC's cached heading table once came read-only while the hallway's and this file's
+    tables were writable, so every kernel was compiled twice on a fresh clone (~29 s of CPU in
+    test_partition + test_hallway_capture + test_dynamics). One type for all of them."""
+    from numba import typeof
+
+    from swerve.common.hallway.params import HallwayParams
+    x = np.zeros(3)
+    hallway = HallwayParams()
+    tables = [Chauffeur(2.0, 1.0, 1.0).d_part(x, x)[0], SimpleMotion(1.0).d_part(x, x)[0],
+              hallway.dynamics("type1").d_part(x, x)[0], hallway.dynamics("type2").d_part(x, x)[0]]
+    assert len({typeof(e) for e in tables}) == 1
+
+
 @pytest.mark.parametrize("w", [(0.0, 0.0), (0.4, -0.3)])
 def test_simple_motion_matches_its_closed_form_and_converges(w):
     """T = (|x| - l) / v without drift; with a drift the quadratic above. Error below two cells

@@ -87,8 +87,11 @@ class Chauffeur:
         return -w * x2, w * x1 - self.vp
 
     def d_part(self, x1, x2) -> tuple[np.ndarray, float]:
-        """f_E = ve (sin d, cos d), Eq. 5.8: state-independent, one row."""
-        return _headings_table(self.headings), self.ve
+        """f_E = ve (sin d, cos d), Eq. 5.8: state-independent, one row. A writable copy of the
+        cached table: numba compiles every kernel apart for a read-only array, and the other
+        systems' tables (common/dynamics/hallway, a test's own class) are writable -- with the
+        cached table itself each kernel was compiled twice on a fresh clone."""
+        return _headings_table(self.headings).copy(), self.ve
 
     def velocity(self, x: np.ndarray, u, d) -> np.ndarray:
         """f(x, u, d) = f_P + f_E (Eq. 5.1) at states x (..., 2); u and d broadcast."""
