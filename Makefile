@@ -1,5 +1,5 @@
 # make run   : set up .venv if missing, then play the Sec. 6.5.1 game, every service its own process
-# make test  : set up .venv if missing, then run the test suite
+# make test  : set up .venv if missing, then run the test suite (two phases, below)
 # make bench : benchmarks (tests/bench), results under tests/bench/out/
 PY ?= python3
 VENV := .venv
@@ -17,8 +17,19 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/swerve run
 
+# make test in two phases, one exit status (non-zero if either failed; both summaries shown):
+# 1. `not realtime`: the unit tests, the long single-process numerical checks (`slow`) and the
+#    multi-process runs that are not real time (`batch`) on two pytest-xdist workers
+#    (tests/conftest.py): CPU-bound work beside CPU-bound work;
+# 2. `realtime` (tests/conftest.py: `e2e`, neither `slow` nor `batch` -- the live games) alone,
+#    one test at a time in one process: a live game beside a busy worker loses messages here.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	@failed=""; \
+	echo "make test, phase 1 of 2: pytest -m 'not realtime' (two workers)"; \
+	$(BIN)/python -m pytest -q -m 'not realtime' || failed="$$failed 1"; \
+	echo "make test, phase 2 of 2: pytest -m realtime (one process)"; \
+	$(BIN)/python -m pytest -q -m realtime || failed="$$failed 2"; \
+	if [ -n "$$failed" ]; then echo "make test: FAILED in phase$$failed"; exit 1; fi
 
 bench: $(STAMP)
 	mkdir -p tests/bench/out

@@ -28,15 +28,16 @@ def grid51() -> Grid:
 
 @pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist: `-p no:xdist` still runs
 def pytest_xdist_auto_num_workers(config):
-    """`-n auto` (pyproject addopts) gives a run that leaves the multi-process tests out (a `-m`
-    expression with `not e2e`: the fast tier) two pytest-xdist workers, and every other run
-    (`make test`, a single file) one process: a live game beside a CPU-bound worker lost
-    recorded messages (test_recording_run: 121 of 128 u next to a grid-201 solve at load 6,
-    passed alone at the same load), so the long tier stays serial.
-    PYTEST_XDIST_AUTO_NUM_WORKERS still decides where it is set."""
+    """`-n auto` (pyproject addopts) gives a run that leaves the live multi-process tests out (a
+    `-m` expression with `not e2e` -- the fast tier -- or `not realtime` -- make test's first
+    phase) two pytest-xdist workers, and every other run (make test's second phase `-m
+    realtime`, a single file) one process: a live game beside a CPU-bound worker lost recorded
+    messages (test_recording_run: 121 of 128 u next to a grid-201 solve at load 6, passed
+    alone at the same load). PYTEST_XDIST_AUTO_NUM_WORKERS still decides where it is set."""
     if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
         return None
-    return min(2, os.cpu_count() or 1) if "not e2e" in (config.getoption("markexpr") or "") else 0
+    expr = config.getoption("markexpr") or ""
+    return min(2, os.cpu_count() or 1) if "not e2e" in expr or "not realtime" in expr else 0
 
 
 @pytest.hookimpl(trylast=True)  # after pytest-rerunfailures' own configure made its db
@@ -53,19 +54,24 @@ def pytest_configure(config):
 
 @pytest.hookimpl(tryfirst=True)  # before -m deselects
 def pytest_collection_modifyitems(config, items):
-    """`slow` implies `e2e`: the fast tier is `pytest -m "not e2e"` (unit tests, under a minute
-    on this 2-core machine); the long tier (`make test`: everything) holds the multi-process
-    tests and the long numerical checks (grid-201 Isaacs solves: minutes)."""
+    """`slow` (and `batch`) implies `e2e`: the fast tier is `pytest -m "not e2e"` (unit tests,
+    under a minute on this 2-core machine); the long tier (`make test`: everything) holds the
+    multi-process tests and the long numerical checks (grid-201 Isaacs solves: minutes).
+    `realtime` = `e2e` and neither `slow` nor `batch`: the live multi-process games, which
+    `make test` runs in its second phase alone, in one process (Makefile); everything else
+    (`-m "not realtime"`) runs first on two workers."""
     for item in items:
-        if item.get_closest_marker("slow") is not None:
+        if item.get_closest_marker("slow") is not None or \
+                item.get_closest_marker("batch") is not None:
             item.add_marker(pytest.mark.e2e)
-        # pytest-xdist (--dist loadgroup, pyproject addopts; two workers only without the e2e
-        # tests, pytest_xdist_auto_num_workers above): were they distributed, the multi-process
-        # tests would run one at a time on one worker (two live games side by side on 2 cores
-        # dropped 3 of 80 u messages in test_recording_run); every other file goes whole to a
-        # worker, so its module fixtures run once.
         realtime = item.get_closest_marker("e2e") is not None and \
-            item.get_closest_marker("slow") is None
+            item.get_closest_marker("slow") is None and item.get_closest_marker("batch") is None
+        if realtime:
+            item.add_marker(pytest.mark.realtime)
+        # pytest-xdist (--dist loadgroup): were they distributed, the realtime tests would run
+        # one at a time on one worker (two live games side by side on 2 cores dropped 3 of 80
+        # u messages in test_recording_run); every other file goes whole to a worker, so its
+        # module fixtures run once.
         item.add_marker(pytest.mark.xdist_group("realtime" if realtime else item.path.name))
 
 

@@ -23,8 +23,10 @@ import numpy as np
 import pytest
 
 # every case is a real process (forked): the e2e tier (`make test` runs it; ~20 s); the fast
-# tier checks the same one-line rule in-process (tests/test_cli*.py, test_graph, test_games_*)
-pytestmark = pytest.mark.e2e
+# tier checks the same one-line rule in-process (tests/test_cli*.py, test_graph, test_games_*).
+# `batch`: no live game -- each process refuses and exits -- so make test's first phase runs
+# it beside the unit tests on two workers (tests/conftest.py)
+pytestmark = [pytest.mark.e2e, pytest.mark.batch]
 
 HERE = Path(__file__).resolve().parent
 TIMEOUT_S = 8.0  # a refusal takes well under a second; this bounds today's non-refusals

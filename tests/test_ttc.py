@@ -59,6 +59,7 @@ def run50(tmp_path_factory, vf, cache):
 
 
 @pytest.mark.e2e  # the CLI in a process of its own, with two worker processes
+@pytest.mark.batch  # a batch of games, not real time: make test's first phase
 def test_the_file_contract(run50):
     out, _ = run50
     assert sorted(p.name for p in out.iterdir()) == ["diff.png", "fig6_5.png", "i_vs_vstar.png",
@@ -90,6 +91,7 @@ def test_the_file_contract(run50):
 
 
 @pytest.mark.e2e  # the CLI's run (two workers) against one worker and three
+@pytest.mark.batch  # a batch of games, not real time: make test's first phase
 def test_worker_counts_and_chunks_do_not_change_results(run50, vf):
     """Each game depends only on (seed, k): one worker in-process (chunks of 7 games) and three
     workers (chunks of 4) give every capture time of the two-worker CLI run, exactly."""
@@ -237,6 +239,7 @@ def test_a_non_empty_or_unwritable_out_is_refused(tmp_path):
 
 
 @pytest.mark.e2e
+@pytest.mark.batch  # a batch of games, not real time: make test's first phase
 def test_ctrl_c_keeps_the_games_done(tmp_path, vf, cache):
     """SIGINT mid-run: exit 130, the files hold the games finished so far, `complete: false`."""
     import signal
