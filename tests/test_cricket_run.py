@@ -111,6 +111,7 @@ def test_the_cricket_service_publishes_the_ranges_the_ekf_reads(tmp_path):
     assert stats["ranges_sent"] >= 5 and stats["bad_lines"] == 0 and stats["link_error"]
 
 
+@pytest.mark.batch  # no device, no game: a refusal (make test's first phase)
 def test_the_cricket_service_refuses_a_missing_port_before_the_bus(tmp_path):
     p = _service(tmp_path, str(tmp_path / "ttyNOPE"), "tcp/127.0.0.1:9")
     out, err = p.communicate(timeout=30)
@@ -140,6 +141,7 @@ def test_check_hw_reports_both_devices():
     assert out.count(" m (") == 5 and out.strip().endswith("check-hw: ok")
 
 
+@pytest.mark.batch  # no device, no game: a refusal (make test's first phase)
 def test_check_hw_names_the_missing_device_and_never_hangs(tmp_path):
     robot = RobotSim("create2").start()
     mute = RobotSim("create2")  # a pty nobody serves: a device that answers nothing

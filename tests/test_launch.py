@@ -145,6 +145,7 @@ def test_two_machines_play_the_game_and_the_starting_one_reports(tmp_path):
 
 
 @pytest.mark.e2e
+@pytest.mark.batch  # no game: launchers that refuse and exit (make test's first phase)
 def test_a_lone_machine_says_whom_it_waits_for_and_gives_up(tmp_path):
     """update-host without sim-host: a line every few seconds naming what it waits for,
     then exit 4 after --ready-timeout (before: it waited silently for ever)."""
@@ -165,6 +166,7 @@ def test_a_lone_machine_says_whom_it_waits_for_and_gives_up(tmp_path):
 
 
 @pytest.mark.e2e
+@pytest.mark.batch  # no game: launchers that refuse and exit (make test's first phase)
 def test_machines_refuse_a_peer_with_another_graph(tmp_path):
     """The same machines and ports, but update-host's file differs in one parameter: each
     side names both graph hashes in one line and exits 5 before the game starts."""
