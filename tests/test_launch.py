@@ -39,6 +39,11 @@ def test_left_turn_graph_loads_and_is_checked(tmp_path):
         load_graph(bad)
 
 
+# A start captured in ~3.3 s (straight pursuit: (4 - l) / (vp - ve)) with ~30 updates instead of
+# the graph's (2, 0) (18 s): for the tests of the launch layout, not of the game's course.
+SHORT_GAME = ("x0 = [2.0, 0.0]", "x0 = [0.0, 4.0]")
+
+
 def write_graph(tmp_path, graph_name, ports, edits=(), name="graph.toml"):
     """The shipped graph on free loopback ports (and with `edits`), written to tmp_path."""
     text = (DEPLOY / graph_name).read_text()
@@ -117,7 +122,8 @@ def test_two_machines_play_the_game_and_the_starting_one_reports(tmp_path):
     update-host sent over the bus; each prints its share."""
     (rc_sim, out_sim, err_sim), (rc_upd, out_upd, err_upd) = two_launchers(
         tmp_path, "two-computer.toml", (7447, 7448), ("sim-host", "update-host"),
-        [("time_limit = 60.0", "time_limit = 90.0")])
+        [("time_limit = 60.0", "time_limit = 90.0"), SHORT_GAME])
+    assert SHORT_GAME[1] in (tmp_path / "graph.toml").read_text()
     assert rc_sim == 0, err_sim[-2000:]
     assert rc_upd == 0, err_upd[-2000:]
     assert "sees control-update" in out_sim and "sees plant" in out_upd
@@ -193,8 +199,9 @@ def test_a_machine_run_as_one_launch_per_node(tmp_path):
     game captures and sim-host's report has both nodes' counts."""
     graph = write_graph(tmp_path, "two-computer.toml", (7447, 7448), edits=[
         ('name = "evader"\nmachine = "sim-host"', 'name = "evader"\nmachine = "update-host"'),
-        ("time_limit = 60.0", "time_limit = 90.0")])
+        ("time_limit = 60.0", "time_limit = 90.0"), SHORT_GAME])
     assert 'name = "evader"\nmachine = "update-host"' in graph.read_text()
+    assert SHORT_GAME[1] in graph.read_text()
     port = re.search(r'update-host\]\nlisten = \["tcp/127.0.0.1:(\d+)"', graph.read_text())[1]
     cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--machine"]
     procs = {}
