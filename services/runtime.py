@@ -48,6 +48,11 @@ class Pacer:
         self.misses = 0
         self.jitter_ms: list[float] = []
 
+    def at(self, fraction: float) -> float:
+        """The monotonic time `fraction` of the way through the current period (1.0: the next
+        deadline)."""
+        return self.t0 + (self.k + fraction) * self.period
+
     def wait(self, stop: threading.Event) -> bool:
         self.k += 1
         deadline = self.t0 + self.k * self.period

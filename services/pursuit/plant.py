@@ -27,6 +27,8 @@ from ..runtime import Pacer, summary, write_stats
 # [t_{k+1}, t_{k+2}] (when it arrives within the period). The pursuer's estimator and law need
 # it (common/pursuit/estimator.ControlHold); the batch of Fig. 6.5 plays with 0.
 CONTROL_DELAY_TICKS = 1
+# the fraction of the period from which the plant does its own work between ticks (below)
+MID_PERIOD = 0.5
 
 
 def run(cfg: dict, stop: threading.Event) -> int:
@@ -102,7 +104,14 @@ def run(cfg: dict, stop: threading.Event) -> int:
                 break
             # the next state and the periodic stats before the wait, so the truth goes out
             # right at its deadline (its stamp is the tick: an offline report recovers the
-            # tick jitter from the recorded stamps, services/recording_report)
+            # tick jitter from the recorded stamps, services/recording_report), but not
+            # before the middle of the period: right after the tick the pursuer's estimate,
+            # the update and the partition (e2e_estimate_to_partition_ms, ~6 ms) want the
+            # cores. Measured with the work at the tick (default runs, seeds 0-4, load 1.3-16):
+            # the e2e samples of the stats file's ticks (every 10th) had medians 1.4-3.6 ms
+            # above the other ticks' -- the samples a p99 of 90-190 is made of.
+            if stop.wait(max(0.0, pacer.at(MID_PERIOD) - time.monotonic())):
+                break
             x_next = rk4_hold(dyn, x, u, d, dT, int(p["substeps"]))
             if (k + 1) % max(1, int(round(1.0 / dT))) == 0:
                 write_stats(cfg["out"], "plant", stats())
