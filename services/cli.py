@@ -145,6 +145,7 @@ def _build() -> argparse.ArgumentParser:
     run.add_argument("--turn-x1", type=float, help="left-turn: where the pursuer turns (m), in "
                      f"[0.5, 5.35] ({_d('turn_x1', 'left-turn')} in [4.5, 5.35])")
     add_launch_options(run)  # --record FILE.mcap, --foxglove [PORT] (issue 15)
+    _add_no_figures(run)
     ex = sub.add_parser("experiment", help="batch experiments (no wall clock)",
                         description="Batch experiments: each has its own options "
                         "(`swerve experiment NAME --help`).")
@@ -185,6 +186,7 @@ def _build() -> argparse.ArgumentParser:
     la.add_argument("--secure", type=Path, metavar="DIR",
                     help="mutual TLS + the graph's access control (DIR: swerve certs)")
     add_launch_options(la)
+    _add_no_figures(la)
     svc = sub.add_parser("service", help="run one service process",
                          description="One node of a game as a process (the launcher starts "
                          "these; run by hand for a node on a machine of its own).")
@@ -373,11 +375,17 @@ def _run(args) -> int:
     g = load_graph(path, overrides, node_overrides)
     code, run_dir = run(g, args.out, args.headless,
                         ready_timeout=120.0 if scenario == "left-turn" else 300.0,
-                        secure=args.secure, sidecars=sidecars(args))
+                        secure=args.secure, sidecars=sidecars(args), figures=args.figures)
     line = outcome_line(run_dir, scenario)
     if line:  # else not started; the reason is already on stderr
         print(line)
     return code
+
+
+def _add_no_figures(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-figures", dest="figures", action="store_false",
+                   help="write report.json, the trajectories and the logs, not the pictures "
+                   "(3-4 s of matplotlib after the game)")
 
 
 def _only_for(args, scenario: str, names: tuple) -> None:
@@ -485,7 +493,7 @@ def _main(argv: list[str]) -> int:
             g = load_graph(find_graph(args.graph))
             return launch(g, args.machine, args.out, ready_timeout=args.ready_timeout,
                           node=args.node, secure=args.secure,
-                          sidecars=sidecars(args))[0]
+                          sidecars=sidecars(args), figures=args.figures)[0]
         elif args.cmd == "service":
             from .service import run_service
             if args.config is None:

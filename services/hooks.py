@@ -53,6 +53,7 @@ class Launch:
     run_dir: Path
     bus_cfg: dict  # a client of this machine's router
     headless: bool
+    figures: bool = True  # draw the report's pictures (`swerve run --no-figures`: not)
     params: dict = field(default_factory=dict)  # what the start event carries (prepare sets it)
     sup: Supervisor = field(default_factory=lambda: Supervisor([]))
     procs: dict = field(default_factory=dict)  # node name -> Proc, this machine's

@@ -41,7 +41,7 @@ def scenario_hooks(name: str) -> Hooks:
 def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool = True,
            ready_timeout: float = 120.0, run_mode: bool = False,
            node: str | None = None, secure: str | Path | None = None,
-           sidecars: Sidecars | None = None) -> tuple[int, Path]:
+           sidecars: Sidecars | None = None, figures: bool = True) -> tuple[int, Path]:
     """One machine's share of graph `g`: a Zenoh router on its endpoints, its nodes as
     supervised client processes; the starting machine referees and reports. `run_mode` is
     `swerve run` (one machine, the launcher's bus named "launcher", pids.json and bus.json
@@ -49,7 +49,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     it joins the machine's router when one is up there (else opens it) and never referees.
     A machine waits at most `ready_timeout` s for its peers (saying every few seconds whom
     it waits for). `secure` is a `swerve certs` folder (mutual TLS + the graph's access
-    control, services/security). Returns (exit code, run folder)."""
+    control, services/security). figures=False: the report without its pictures (report.json,
+    the trajectories and the logs are written all the same). Returns (exit code, run folder)."""
     from .bus import Bus
     from ..common.access import MONITOR
     from .security import as_identity, check_profile, client_bus, router_config
@@ -80,7 +81,7 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
         run_dir = new_run_dir(Path("runs"), default)
     local = [e.replace("0.0.0.0", "127.0.0.1") for e in m.listen]
     L = Launch(g, machine, run_dir, client_bus(local[:1], secure, machine), headless,
-               only=node)
+               figures=figures, only=node)
     hooks.prepare(L)
     router = None
     if node is None or not _listening(local[0]):  # --node beside a running launch: join it
@@ -412,9 +413,9 @@ def finish_report(run_dir: Path, code: int, interrupted: bool, reason: str | Non
 
 def run(g: Graph, out: str | Path | None = None, headless: bool = False,
         ready_timeout: float = 300.0, secure: str | Path | None = None,
-        sidecars: Sidecars | None = None) -> tuple[int, Path]:
+        sidecars: Sidecars | None = None, figures: bool = True) -> tuple[int, Path]:
     """`swerve run`: every node of `g` on this machine, on a free loopback port (tls/ with
     `secure`), under a fresh game id (concurrent runs never collide)."""
     g = on_this_machine(g, free_port(), proto="tls" if secure is not None else "tcp")
     return launch(g, g.start_on, out, headless, ready_timeout, run_mode=True, secure=secure,
-                  sidecars=sidecars)
+                  sidecars=sidecars, figures=figures)

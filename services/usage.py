@@ -19,12 +19,12 @@ class UsageError(SwerveError):
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """`--help` shows each option's default (issue 15 item 6), except where there is none to
-    show: a flag (False), an option absent unless given (None), or a help text that already
-    says where its default comes from ("default: ...")."""
+    show: a flag (no argument: --headless, --no-figures), an option absent unless given
+    (None), or a help text that already says where its default comes from ("default: ...")."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        if (action.default is None or action.default is False or action.default == []
+        if (action.nargs == 0 or action.default is None or action.default == []
                 or "default" in text or action.default is argparse.SUPPRESS):
             return text
         return super()._get_help_string(action)

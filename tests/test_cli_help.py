@@ -49,8 +49,10 @@ def test_every_option_has_help_and_its_default_shows(parser):
         assert a.help, f"{parser.prog}: {a.option_strings or a.dest} has no help text"
     text = parser.format_help()
     for a in parser._actions:
-        shows = a.default not in (None, False, [], argparse.SUPPRESS) and not isinstance(
-            a, (argparse._HelpAction, argparse._VersionAction, argparse._SubParsersAction))
+        # a flag (no argument: --headless, --no-figures) has no default to show
+        shows = a.nargs != 0 and a.default not in (None, [], argparse.SUPPRESS) and \
+            not isinstance(a, (argparse._HelpAction, argparse._VersionAction,
+                               argparse._SubParsersAction))
         if shows and a.option_strings:
             helptext = parser._get_formatter()._expand_help(a) if a.help else ""
             assert "default" in helptext, f"{parser.prog} {a.option_strings}: no default shown"

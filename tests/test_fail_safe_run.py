@@ -48,8 +48,8 @@ def _kill_all(pids) -> None:
 @pytest.mark.e2e
 def test_a_killed_plant_resumes_the_game_and_counts_add_up(tmp_path):
     run = tmp_path / "run"
-    p = subprocess.Popen([*SW, "run", "--headless", "--out", str(run), "--x0", "6", "6",
-                          "--time-limit", "60"], stdout=subprocess.PIPE,
+    p = subprocess.Popen([*SW, "run", "--headless", "--no-figures", "--out", str(run),
+                          "--x0", "6", "6", "--time-limit", "60"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     pids: dict = {}
     try:
@@ -81,7 +81,8 @@ def test_a_killed_plant_resumes_the_game_and_counts_add_up(tmp_path):
 @pytest.mark.e2e
 def test_a_sigkilled_launcher_leaves_no_service_and_its_data(tmp_path):
     run = tmp_path / "run"
-    p = subprocess.Popen([*SW, "run", "--headless", "--out", str(run), "--x0", "6", "6"],
+    p = subprocess.Popen([*SW, "run", "--headless", "--no-figures", "--out", str(run),
+                          "--x0", "6", "6"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     pids: dict = {}
     try:
@@ -113,9 +114,9 @@ def test_estop_stops_both_robots_within_half_a_second_and_ends_the_game(tmp_path
     from swerve.services.bus import session_config
 
     run = tmp_path / "run"
-    p = subprocess.Popen([*SW, "run", "--headless", "--scenario", "left-turn", "--speedup", "8",
-                          "--seed", "1", "--out", str(run)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen([*SW, "run", "--headless", "--no-figures", "--scenario", "left-turn",
+                          "--speedup", "8", "--seed", "1", "--out", str(run)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     poses: dict = {"evader": [], "pursuer": []}
     seen_estop: list = []
     lock = threading.Lock()
@@ -187,7 +188,7 @@ def _frozen_run(args: list, ready, run: Path, seconds: float = 2.5) -> tuple[int
     """`swerve run --headless --out RUN ARGS`; once ready(), its launcher SIGSTOPped for
     `seconds` (its in-process router with it), then let go on to its end. Returns (exit
     code, stderr, wall time of the freeze); every process of it is gone on the way out."""
-    p = subprocess.Popen([*SW, "run", "--headless", "--out", str(run), *args],
+    p = subprocess.Popen([*SW, "run", "--headless", "--no-figures", "--out", str(run), *args],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     pids: dict = {}
     try:

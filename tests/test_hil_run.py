@@ -79,7 +79,7 @@ def test_hil_graph_with_a_standalone_robot_and_listener_and_the_estop(tmp_path):
     try:
         graph = hil_graph(tmp_path, rport, lport)  # the seed's Create, as the graph says
         run = subprocess.Popen([*CLI, "run", "--graph", str(graph), "--speedup", "8",
-                                "--seed", "2", "--headless", "--out", str(out)],
+                                "--seed", "2", "--headless", "--no-figures", "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert wait_until((out / "pids.json").exists, 120, 0.1), "the game never started"
         bus = json.loads((out / "bus.json").read_text())
@@ -126,7 +126,7 @@ def test_hil_graph_with_a_standalone_robot_and_listener_and_the_estop(tmp_path):
 
 def _run_refused(tmp_path, graph: Path, timeout: float = 30) -> str:
     t = time.monotonic()
-    p = subprocess.run([*CLI, "run", "--graph", str(graph), "--headless", "--out",
+    p = subprocess.run([*CLI, "run", "--graph", str(graph), "--headless", "--no-figures", "--out",
                         str(tmp_path / "out")], capture_output=True, text=True, timeout=timeout)
     assert time.monotonic() - t < timeout
     lines = p.stderr.strip().splitlines()

@@ -65,7 +65,7 @@ def two_launchers(tmp_path, graph_name, ports, machines, edits=(), extra=(), gra
     graph = write_graph(tmp_path, graph_name, ports, edits)
     cmd = [sys.executable, "-m", "swerve.services.cli", "launch"]
     procs = [subprocess.Popen(cmd + [str(graphs[k] if graphs else graph), "--machine", m,
-                                     "--out", str(tmp_path / m), *extra,
+                                     "--out", str(tmp_path / m), "--no-figures", *extra,
                                      *(per_machine or {}).get(m, ())],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for k, m in enumerate(machines)]
@@ -203,7 +203,8 @@ def test_a_machine_run_as_one_launch_per_node(tmp_path):
     assert 'name = "evader"\nmachine = "update-host"' in graph.read_text()
     assert SHORT_GAME[1] in graph.read_text()
     port = re.search(r'update-host\]\nlisten = \["tcp/127.0.0.1:(\d+)"', graph.read_text())[1]
-    cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--machine"]
+    cmd = [sys.executable, "-m", "swerve.services.cli", "launch", str(graph), "--no-figures",
+           "--machine"]
     procs = {}
     try:
         procs["cu"] = subprocess.Popen(cmd + ["update-host", "--node", "control-update", "--out",

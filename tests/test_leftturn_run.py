@@ -95,7 +95,7 @@ def _run_and_kill(tmp_path, victim, after_s=4.0, speedup=8):
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "swerve.services.cli", "run", "--scenario",
                           "left-turn", "--speedup", str(speedup), "--turn-x1", "4.8", "--seed", "4",
-                          "--headless", "--out", str(out)], stdout=subprocess.PIPE,
+                          "--headless", "--no-figures", "--out", str(out)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     try:
         assert wait_until((out / "pids.json").exists, 120, 0.1), "the run never started"

@@ -30,10 +30,13 @@ def swerve(*args, **kw):
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     d = tmp_path_factory.mktemp("recorded")
-    p = swerve("run", "--headless", "--out", str(d / "run"), "--time-limit", "8",
+    p = swerve("run", "--headless", "--no-figures", "--out", str(d / "run"), "--time-limit", "8",
                "--x0", "6", "6", "--record", str(d / "game.mcap"))
     out, err = p.communicate(timeout=400)
     assert p.returncode == 0, err[-2000:]
+    # --no-figures: the report and the trajectories, no picture (test_game_distributed: a
+    # run without it draws them)
+    assert (d / "run" / "report.json").exists() and not list((d / "run").glob("*.png"))
     return d
 
 
@@ -128,8 +131,8 @@ def test_replay_into_a_fresh_control_update_gives_the_same_partitions(recorded, 
 
 def test_a_killed_run_leaves_its_recording(tmp_path):
     path = tmp_path / "k.mcap"
-    p = swerve("run", "--headless", "--out", str(tmp_path / "run"), "--time-limit", "60",
-               "--record", str(path))
+    p = swerve("run", "--headless", "--no-figures", "--out", str(tmp_path / "run"),
+               "--time-limit", "60", "--record", str(path))
     try:
         # the game runs: truth is in the recording (on disk every 0.2 s)
         assert wait_until(lambda: path.exists() and path.stat().st_size > 20_000, 300, 0.2)
@@ -168,8 +171,8 @@ def test_a_secure_run_is_recorded_viewed_and_echoed_as_the_monitor(tmp_path):
     from swerve.services.graph_loader import SHIPPED, load_graph
     d, run, path = tmp_path / "certs", tmp_path / "run", tmp_path / "s.mcap"
     make_certs(d, load_graph(SHIPPED["pursuit"]))
-    p = swerve("run", "--headless", "--secure", str(d), "--out", str(run), "--time-limit", "60",
-               "--x0", "9", "9", "--record", str(path), "--foxglove", "0")
+    p = swerve("run", "--headless", "--no-figures", "--secure", str(d), "--out", str(run),
+               "--time-limit", "60", "--x0", "9", "9", "--record", str(path), "--foxglove", "0")
     echo = top = None
     try:
         assert wait_until(lambda: path.exists() and (run / "bus.json").exists(), 300, 0.2), \

@@ -418,8 +418,8 @@ def test_an_unauthorised_identity_cannot_drive_the_robot(creds, tmp_path):
 @pytest.mark.e2e
 def test_a_secure_game_captures(creds, tmp_path):
     d, _ = creds
-    p = subprocess.run([*CLI, "run", "--headless", "--secure", str(d), "--x0", "0", "3",
-                        "--time-limit", "60", "--out", str(tmp_path / "run")],
+    p = subprocess.run([*CLI, "run", "--headless", "--no-figures", "--secure", str(d),
+                        "--x0", "0", "3", "--time-limit", "60", "--out", str(tmp_path / "run")],
                        capture_output=True, text=True, timeout=400)
     assert p.returncode == 0, p.stderr[-2000:]
     rep = json.loads((tmp_path / "run" / "report.json").read_text())

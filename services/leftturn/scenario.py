@@ -274,8 +274,9 @@ class LeftTurnHooks(Hooks):
                               {pr.name: pr.restarts for pr in L.sup.procs}, L.sup.failed,
                               outcome, t_end, min_sep, wall_s)
         save(L.run_dir, self.ref, report, L.params)
-        try:
-            draw(L.run_dir, self.ref, L.params, report)
-        except Exception as exc:  # a picture must not lose the report
-            print(f"swerve: warning: picture not drawn: {exc}", file=sys.stderr)
+        if L.figures:
+            try:
+                draw(L.run_dir, self.ref, L.params, report)
+            except Exception as exc:  # a picture must not lose the report
+                print(f"swerve: warning: picture not drawn: {exc}", file=sys.stderr)
         return EXIT_OK

@@ -77,10 +77,11 @@ class PursuitHooks(Hooks):
         self.rec.close_log()
         self.status.done()
         save(L.run_dir, self.rec, L.params, L.sup, L.remote)
-        try:
-            draw(L.run_dir, self.rec, L.params)
-        except Exception as exc:  # a picture must not lose the report
-            print(f"swerve: warning: pictures not drawn: {exc}", file=sys.stderr)
+        if L.figures:
+            try:
+                draw(L.run_dir, self.rec, L.params)
+            except Exception as exc:  # a picture must not lose the report
+                print(f"swerve: warning: pictures not drawn: {exc}", file=sys.stderr)
         return EXIT_OK
 
 
