@@ -99,10 +99,14 @@ def test_a_pursuit_service_is_alive_only_after_it_subscribed(service, monkeypatc
     try:
         with pytest.raises(_Announced):
             mod.run(cfg, threading.Event())
+        # a failed announce must still close the service's bus (else its Zenoh callback
+        # threads keep the process from exiting)
+        closed_by_service = [bus._closed for bus in made]
     finally:
         for bus in made:
             bus.close()
         router.close()
+    assert closed_by_service == [True], closed_by_service
     assert calls[0] == ("init", False)
     assert calls[-1] == ("announce",)
     assert [c for c in calls if c[0] == "subscribe"], "the service subscribes to something"

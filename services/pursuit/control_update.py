@@ -71,7 +71,6 @@ def run(cfg: dict, stop: threading.Event) -> int:
             fresh.set()
     bus.subscribe("estimate", on_est)
     bus.subscribe("event", on_event)
-    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     times_ms: list[float] = []
     check_ms: list[float] = []  # Fig. 5.9's check (and loop), part of times_ms
     # from the estimate's arrival (the bus callback) to the update's start: this loop's wake-up
@@ -82,6 +81,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
     clamped = {"above": 0, "below": 0, "rejected": 0, "max_estimate": None}
     log_rows: list[list] = []
     try:
+        # alive once it hears what it reads (the launcher then starts); inside the try: a
+        # failed announce still closes the bus (its callback threads would keep the process)
+        bus.announce()
         while not stop.is_set():
             if not fresh.wait(0.5):
                 continue

@@ -57,7 +57,6 @@ def run(cfg: dict, stop: threading.Event) -> int:
         elif m.kind == "end" and m.hdr.sender != "plant":
             stop.set()
     bus.subscribe("event", on_event)
-    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     stale = {"u": 0, "d": 0}
     captured, t, halted = False, 0.0, None
     pacer = Pacer(dT)
@@ -69,6 +68,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
                 "latency_ms": bus.latency_summary(), "resumed_at_s": resume.get("t"),
                 "halted_at_s": halted}
     try:
+        # alive once it hears what it reads (the launcher then starts); inside the try: a
+        # failed announce still closes the bus (its callback threads would keep the process)
+        bus.announce()
         while not started.wait(0.05):
             if stop.is_set():
                 return 0

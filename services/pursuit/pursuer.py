@@ -143,8 +143,10 @@ def run(cfg: dict, stop: threading.Event) -> int:
         bus.subscribe("truth", on_truth)
     bus.subscribe("measurement", on_meas)
     bus.subscribe("event", on_event)
-    bus.announce()  # alive once it hears what it reads (the launcher then starts)
     try:
+        # alive once it hears what it reads (the launcher then starts); inside the try: a
+        # failed announce still closes the bus (its callback threads would keep the process)
+        bus.announce()
         while not stop.wait(0.1):
             pass
         write_stats(cfg["out"], "pursuer", {
