@@ -61,11 +61,10 @@ def pytest_collection_modifyitems(config, items):
     `make test` runs in its second phase alone, in one process (Makefile); everything else
     (`-m "not realtime"`) runs first on two workers."""
     for item in items:
-        if item.get_closest_marker("slow") is not None or \
-                item.get_closest_marker("batch") is not None:
+        long = any(item.get_closest_marker(m) is not None for m in ("slow", "batch"))
+        if long:
             item.add_marker(pytest.mark.e2e)
-        realtime = item.get_closest_marker("e2e") is not None and \
-            item.get_closest_marker("slow") is None and item.get_closest_marker("batch") is None
+        realtime = not long and item.get_closest_marker("e2e") is not None
         if realtime:
             item.add_marker(pytest.mark.realtime)
         # pytest-xdist (--dist loadgroup): were they distributed, the realtime tests would run
