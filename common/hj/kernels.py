@@ -542,7 +542,8 @@ def fmsl(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm)
     ubest = np.full(nn, fu.shape[1] // 2, dtype=np.int64)
     touched = np.zeros(nn, dtype=np.uint8)
     accepted = np.zeros(nn, dtype=np.uint8)
-    nb_cells = (2 * reach_cells(prm) + 1) ** 2 - 1  # pushes per accepted node, at most
+    rc = reach_cells(prm)
+    nb_cells = (2 * rc + 1) ** 2 - 1  # pushes per accepted node, at most
     keys = np.empty(nb_cells * nn + 16)
     items = np.empty(nb_cells * nn + 16, dtype=np.int64)
     size = 0
@@ -562,7 +563,6 @@ def fmsl(kind, z_fix, n1, n2, lo1, lo2, dx, h, fu, ja, ev, ev_scale, discs, prm)
                 size = heap_push(keys, items, size, z[k], k)
     evals = 0
     imin, imax, jmin, jmax = n1, -1, n2, -1
-    rc = reach_cells(prm)
     while size > 0:
         key, k, size = heap_pop(keys, items, size)
         if accepted[k] == 1 or key < z[k]:
