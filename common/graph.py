@@ -190,6 +190,9 @@ PURSUIT = ScenarioSchema(
         "control-update": NodeKind(
             "control-update", ("estimate", "event"), ("partition",),
             (P("update_pause", "float", 0.1, 0, 60, doc="pause between updates (s)"),
+             P("ahead_window", "float", 0.1, 0, 100,
+               doc="idle time computes the updates for the speeds within this much of the "
+                   "last estimate (0: none)"),
              P("ve_hat_max", "float", None, 0, 100, open_lo=True,
                doc="largest evader speed the update assumes (< vp; absent: 0.99 vp); "
                    "estimates above it are clamped and counted"))),

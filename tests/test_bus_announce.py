@@ -57,7 +57,8 @@ def test_the_declared_outputs_publishers_exist_before_the_first_put():
 PARAMS = {"vp": 2.0, "ve": 1.0, "r": 1.0, "l": 0.75, "x0": [2.0, 0.0], "grid": 51,
           "bound": 10.0, "case": "iii", "dT": 0.1, "zeta": 0.3, "seed": 0, "time_limit": 60.0,
           "evader_grid": 51, "substeps": 4, "kf_gamma": 10.0, "kf_lambda": 40.0,
-          "ve_tau_s": 1.0, "partition_stale_s": 1.0, "update_pause": 0.0, "ve_hat_max": None}
+          "ve_tau_s": 1.0, "partition_stale_s": 1.0, "update_pause": 0.0, "ahead_window": 0.1,
+          "ve_hat_max": None}
 
 
 class _Announced(Exception):

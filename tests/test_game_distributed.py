@@ -58,6 +58,11 @@ def test_game_keeps_pace_and_ends_in_capture(tmp_path):
     th = rep["thm10"]
     assert th["ok"] + th["failed"] == rep["update_ms"]["n"] and th["ok"] > 0, th
     assert rep["check_ms"]["n"] == rep["update_ms"]["n"]
+    # issue 10 item 7: between estimates the service computed updates ahead, and estimates
+    # landed on them (control_update.work_ahead)
+    ahead, starts = rep["ahead"], rep["update_starts"]
+    assert ahead["ms"]["n"] == starts["ahead"] > 0 and ahead["failures"] == 0, ahead
+    assert 0 < starts["ahead_hits"] <= starts["reused"], starts
     for topic in ("truth", "measurement", "u", "d", "estimate", "partition"):
         assert rep["messages"][topic]["rejected"] == 0
     assert (tmp_path / "run" / "trajectory.png").stat().st_size > 10_000

@@ -4,10 +4,13 @@ partitions as the cold update_partition, for less work."""
 import numpy as np
 import pytest
 
+from swerve.common.errors import InvalidParameter
 from swerve.common.grid import Grid
 from swerve.common.hj.solvers import solve_hjb
+from swerve.common.pursuit.game import Game
 from swerve.common.pursuit.partition import (SIGMA0, SIGMA2, PartitionUpdater, _sigma1_u,
-                                             initial_partition, update_partition)
+                                             ahead_window, initial_partition, update_partition,
+                                             ve_hat_for_update)
 
 # |V_warm - V_cold| bound: both stop when no node moves by more than eps = 1e-4 s, which leaves
 # each within 5 eps of the converged fixed point (measured: 1.8e-4 / 4.3e-4 s at grid 51 for
@@ -167,3 +170,35 @@ def test_the_foot_tables_give_the_direct_values_bit_for_bit_with_fewer_evaluatio
         assert tab.iterations <= direct.iterations and warm_tab.iterations <= warm_direct.iterations
         fewer += tab.iterations < direct.iterations
     assert fewer >= 3
+
+
+def test_the_window_ahead_lists_the_quanta_above_then_below_each_ascending():
+    assert ahead_window(1.0, 0.03, 1.98) == [1.01, 1.02, 1.03, 0.97, 0.98, 0.99]
+    # clipped to [0, top]; each the float ve_hat_for_update gives for its quantum
+    game = Game(2.0, 1.0, 1.0, 0.75)
+    got = ahead_window(0.01, 0.05, 0.04)
+    assert got == [0.02, 0.03, 0.04, 0.0]
+    for v in got:
+        assert ve_hat_for_update(v + 0.004, game, 0.04)[0] == v
+    assert ahead_window(1.0, 0.0, 1.98) == []
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(InvalidParameter):
+            ahead_window(1.0, bad, 1.98)
+
+
+def test_updates_computed_ahead_answer_the_estimates_unchanged_and_counted_apart(game, grid51):
+    """The service's idle-time work (services/pursuit/control_update): updates computed before
+    their estimate are kept like the others but are not how an estimate's update started; an
+    estimate that lands on one is `reused` and an `ahead_hit`, with the cold update's labels."""
+    upd = PartitionUpdater(game, grid51, keep=64)
+    upd.update(1.0)
+    before = dict(upd.counts)
+    for v in ahead_window(1.0, 0.05, 1.98):
+        upd.update(v, ahead=True)
+    assert upd.counts == {**before, "ahead": 10} and upd.last_start == "cold"  # the first's
+    for ve in (1.03, 0.97, 1.03, 1.2):
+        got = upd.update(ve)
+        assert np.array_equal(got.partition.labels,
+                              update_partition(game, ve, grid51).partition.labels), ve
+    assert upd.counts["reused"] == 3 and upd.counts["ahead_hits"] == 2, upd.counts
+    assert upd.last_start == "warm"

@@ -191,6 +191,25 @@ def ve_hat_for_update(ve_hat: float, game: Game, ve_hat_max: float | None = None
     return v, clamp
 
 
+def ahead_window(ve_hat: float, window: float, top: float,
+                 quantum: float = VE_HAT_QUANTUM) -> list[float]:
+    """The speeds to compute ahead of the estimates near ve_hat (a quantum of
+    ve_hat_for_update): the quanta within `window` of it in [0, top], those above it first, each
+    group ascending -- so every one warm-starts from the one just below it (PartitionUpdater:
+    the warm start is the largest kept speed below) and a rise, where the update's cost grows,
+    is covered first."""
+    if not (math.isfinite(window) and window >= 0):
+        raise InvalidParameter(f"the window must be a speed >= 0, got {window!r}")
+    if quantum <= 0:
+        raise InvalidParameter(f"the window needs a quantum > 0, got {quantum!r}")
+    k = int(round(ve_hat / quantum))
+    w = int(math.floor(window / quantum + 1e-9))
+    kmax = int(math.floor(top / quantum + 1e-9))
+    # j * quantum: the float ve_hat_for_update gives for that quantum (kept speeds compare by ==)
+    return ([j * quantum for j in range(k + 1, min(k + w, kmax) + 1)]
+            + [j * quantum for j in range(max(k - w, 0), k)])
+
+
 class PartitionUpdater:
     """The control solved recursively (contribution 2, Sec. 6.3.4): successive updates for the
     estimates ve_hat_1, ve_hat_2, ... of one game reuse what earlier ones computed.
@@ -212,6 +231,11 @@ class PartitionUpdater:
       by exp(-lam h) per sweep). Only a fall below every kept ve_hat goes cold (`cold_below`).
     - An estimate equal to a kept one returns that update (`reused`; with the service's
       quantum, ve_hat_for_update, every estimate within half a quantum of a kept one).
+    - Updates may be computed ahead of their estimate (`ahead=True`: the service's idle time,
+      ahead_window): counted as `ahead`, not as how an estimate's update started; an estimate
+      answered by one of them counts `reused` and `ahead_hits`. The labels do not depend on
+      where a warm start began (every quantum 0-1.98 at grid 51, chains of stride 1-10 against
+      the cold update: no label differs, measured), so computing ahead changes no partition.
     `keep` updates are kept (about 18 n^2 bytes each: 1.5 MB at grid 201 for 32).
     """
 
@@ -227,17 +251,25 @@ class PartitionUpdater:
         self.keep, self.warm = keep, warm
         self._kept: list[Update] = []  # in the order computed
         self.counts = {"warm": 0, "cold": 0, "reused": 0, "fell_back": 0, "cold_below": 0,
-                       "warm_with_falls": 0}
+                       "warm_with_falls": 0, "ahead": 0, "ahead_hits": 0}
         self.last_start = ""  # how the last update started: warm | cold | reused | fell_back
+        self._unasked: set[float] = set()  # computed ahead, not yet asked for
 
-    def update(self, ve_hat: float) -> Update:
+    def kept(self, ve_hat: float) -> bool:
+        return any(up.ve_hat == ve_hat for up in self._kept)
+
+    def update(self, ve_hat: float, ahead: bool = False) -> Update:
         """The update for ve_hat, equal to update_partition(game, ve_hat, grid) within the
-        solver tolerance."""
+        solver tolerance. ahead: computed before any estimate asked for it (counted apart)."""
         _check_ve_hat(self.game, ve_hat)
         for up in self._kept:
             if up.ve_hat == ve_hat:
-                self.counts["reused"] += 1
-                self.last_start = "reused"
+                if not ahead:
+                    self.counts["reused"] += 1
+                    self.last_start = "reused"
+                    if ve_hat in self._unasked:
+                        self._unasked.discard(ve_hat)
+                        self.counts["ahead_hits"] += 1
                 return up
         start = None
         if self.warm:
@@ -246,25 +278,32 @@ class PartitionUpdater:
                 start = max(below, key=lambda up: up.ve_hat).value
         up = _update(self.game, ve_hat, self.grid, self.controls, self.p0, self.u_node, "fmsl",
                      start, self.u_tables)
-        if up.value is not None:
-            if up.value.warm:
-                self.last_start = "warm"
-            elif start is not None:
-                self.last_start = "fell_back"
-            else:
-                self.last_start = "cold"
-                if self.warm and any(k.value is not None for k in self._kept):
-                    self.counts["cold_below"] += 1
-            self.counts["warm" if up.value.warm else "cold"] += 1
-            self.counts["warm_with_falls"] += int(up.value.falls > 0)
-            if self.last_start == "fell_back":
-                self.counts["fell_back"] += 1
+        if ahead:
+            self.counts["ahead"] += 1
+            self._unasked.add(ve_hat)
         else:
-            self.last_start = "cold"
+            self._count_start(up, start is not None)
         self._kept.append(up)
         if len(self._kept) > self.keep:
-            self._kept.pop(self._evict())
+            self._unasked.discard(self._kept.pop(self._evict()).ve_hat)
         return up
+
+    def _count_start(self, up: Update, had_start: bool) -> None:
+        """How an asked-for update started: warm | cold | fell_back (a warm start refused)."""
+        if up.value is None:
+            self.last_start = "cold"
+            return
+        if up.value.warm:
+            self.last_start = "warm"
+        elif had_start:
+            self.last_start = "fell_back"
+            self.counts["fell_back"] += 1
+        else:
+            self.last_start = "cold"
+            if self.warm and any(k.value is not None for k in self._kept):
+                self.counts["cold_below"] += 1
+        self.counts["warm" if up.value.warm else "cold"] += 1
+        self.counts["warm_with_falls"] += int(up.value.falls > 0)
 
     def _evict(self) -> int:
         """Index of the kept update to drop: of all but the newest and the lowest, the one with

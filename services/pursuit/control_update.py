@@ -10,10 +10,19 @@ rounded to the quantum the batch experiment uses. Clamps are counted and reporte
 (`ve_hat_clamped`), a non-finite estimate is rejected and counted; the partition message carries
 the speed it was computed for. `updates` in the stats logs every update (game time, estimate,
 speed used, ms, how it started, check ms) for the report's diagnosis.
+
+Between estimates the service computes ahead: the updates for the speeds within `ahead_window`
+of the last one (partition.ahead_window), each warm-started from the one below it, while the
+next estimate is not due (the estimates come once per plant period dT; with a pause, within
+the pause). An estimate that lands on one of them is answered by it (`reused`): the update's
+cost is paid in the idle time. The default run's estimate crosses v_hat 1.26, where a warm
+update jumps from 0.5 to 4-8 ms (the HJB's band beyond the horizon, README), and it moves by
+up to 0.07 per estimate (measured): both were the default run's update p99.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
 import threading
 import time
@@ -23,8 +32,9 @@ from ...common.errors import SwerveError
 from ...common.pursuit.game import Game
 from ...common.grid import Controls, Grid
 from ...common.pursuit.fig59 import checked_update
-from ...common.pursuit.partition import (ABOVE, BELOW, PartitionUpdater, update_partition,
-                                         ve_hat_for_update, ve_hat_top)
+from ...common.pursuit.partition import (ABOVE, BELOW, VE_HAT_QUANTUM, PartitionUpdater,
+                                         ahead_window,
+                                         update_partition, ve_hat_for_update, ve_hat_top)
 from ..bus import Bus
 from ...common.versions import pack
 from ..failsafe import incarnation
@@ -36,6 +46,17 @@ log = logging.getLogger("swerve.control_update")
 # service reports a failing verdict without trying more (the estimates move on meanwhile)
 CHECK_BUDGET_S = 0.05
 UPDATE_LOG = 5000  # updates logged per run in the stats (a 60 s game at 10 Hz has 600)
+# the work ahead starts this long after the estimate's arrival: until then the tick's messages
+# (the partition to the pursuer, its u and the evader's d to the plant) pass, on both cores --
+# started at once it took one of them and the bus round trip's p99 rose from 3.9-5.0 to
+# 6.4-10.9 ms in the default runs (seeds 0-4, measured)
+AHEAD_AFTER_S = 0.015
+# and stops this long before the next estimate is due: a jitted update holds the GIL, so one
+# still running then would hold up the estimate's own
+AHEAD_MARGIN_S = 0.01
+# kept updates (PartitionUpdater.keep): the whole ladder of quanta where it fits this memory
+# (18 n^2 bytes each: all 199 quanta of vp = 2 at grid 51 in 9 MB; 92 at grid 201)
+KEEP_BYTES = 64 * 2**20
 
 
 def run(cfg: dict, stop: threading.Event) -> int:
@@ -46,8 +67,12 @@ def run(cfg: dict, stop: threading.Event) -> int:
     pause = float(p["update_pause"])
     ve_max = p.get("ve_hat_max")
     top = ve_hat_top(game, ve_max)
+    window = float(p["ahead_window"])
+    period = float(p["dT"])
     update_partition(game, 1.0, grid, controls)  # warm-up (JIT compile or cache load)
-    updater = PartitionUpdater(game, grid, controls)
+    quanta = int(top / VE_HAT_QUANTUM) + 1
+    updater = PartitionUpdater(game, grid, controls,
+                               keep=max(32, min(quanta + 2, KEEP_BYTES // (18 * grid.n ** 2))))
     # the ladder's floor, and a warm start from it: loads the warm kernel (kernels.fmsl_from)
     # now -- left to the first warm update of the game it took 16-93 ms there (measured)
     # and Theorem 10's check (fig59: its jitted border pass is loaded here, not on the game's
@@ -80,6 +105,31 @@ def run(cfg: dict, stop: threading.Event) -> int:
     failures = 0
     clamped = {"above": 0, "below": 0, "rejected": 0, "max_estimate": None}
     log_rows: list[list] = []
+    ahead_ms: list[float] = []
+    recent = collections.deque(maxlen=8)  # the last ahead updates' seconds: the next one's cost
+    ahead = {"deferred": 0, "failures": 0}
+
+    def work_ahead(ve: float, begin: float, due: float) -> None:
+        """The updates of ahead_window(ve) not kept yet, from `begin` while the next fits
+        before `due` (time.monotonic)."""
+        todo = [v for v in ahead_window(ve, window, top) if not updater.kept(v)]
+        if not todo or fresh.wait(max(0.0, begin - time.monotonic())):
+            return
+        for v in todo:
+            if stop.is_set() or fresh.is_set():
+                return
+            if time.monotonic() + max(recent, default=0.0) + AHEAD_MARGIN_S > due:
+                ahead["deferred"] += 1
+                return
+            t = time.perf_counter()
+            try:
+                updater.update(v, ahead=True)
+            except SwerveError as exc:
+                ahead["failures"] += 1
+                log.error("update ahead for ve_hat=%.3f failed (%s)", v, exc)
+                return
+            recent.append(time.perf_counter() - t)
+            ahead_ms.append(recent[-1] * 1e3)
     try:
         # alive once it hears what it reads (the launcher then starts); inside the try: a
         # failed announce still closes the bus (its callback threads would keep the process)
@@ -133,11 +183,16 @@ def run(cfg: dict, stop: threading.Event) -> int:
                 h, pack(epoch, version), grid.n, grid.bound, M.pack_labels(part.labels), part.laws,
                 part.lookahead, ve_used, ms, est.hdr.seq, est.meas_t_mono, int(verdict.ok),
                 verdict.reason[:512], verdict.seconds * 1e3))
-            if pause > 0 and stop.wait(pause):
+            published = time.monotonic()
+            if window > 0:
+                work_ahead(ve_used, arrived + AHEAD_AFTER_S,
+                           published + pause if pause > 0 else arrived + period)
+            if pause > 0 and stop.wait(max(0.0, published + pause - time.monotonic())):
                 break
         write_stats(cfg["out"], "control-update", {
             "update_ms": summary(times_ms), "failures": failures, "messages": bus.stats_dict(),
             "update_starts": dict(updater.counts),
+            "ahead": {"window": window, "ms": summary(ahead_ms), **ahead},
             "thm10": dict(verdicts), "check_ms": summary(check_ms),
             "wake_ms": summary(wake_ms),
             "latency_ms": bus.latency_summary(),

@@ -121,6 +121,8 @@ def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
         "thm10": st["control-update"].get("thm10"),
         "check_ms": st["control-update"].get("check_ms", summary([])),
         "update_starts": st["control-update"].get("update_starts"),
+        # the updates computed in the idle time before an estimate asked for them
+        "ahead": st["control-update"].get("ahead"),
         # estimates outside the update's declared range [0, ve_hat_max], clamped (counted)
         "ve_hat_clamped": st["control-update"].get("ve_hat_clamped"),
         "latency_ms": latency,
