@@ -175,6 +175,9 @@ PURSUIT = ScenarioSchema(
         P("time_limit", "float", 60.0, 0, 3600, open_lo=True, doc="game length bound (s)"),
         P("evader_grid", "int", 101, 5, 2001, doc="grid of the evader's V* (also case i)"),
         P("cache", "str", "~/.cache/swerve", doc="where V* is cached"),
+        P("rt_priority", "int", 10, 0, 99,
+          doc="SCHED_FIFO priority of each machine's router and services (0: the normal "
+              "scheduler; services/realtime)"),
     ),
     kinds={
         "plant": NodeKind("plant", ("u", "d", "event"), ("truth", "measurement", "event"),
@@ -204,6 +207,10 @@ LEFT_TURN = ScenarioSchema(
     "left-turn",
     params=(
         P("seed", "int", 0, 0, 2**32 - 1),
+        # 0: the robots' loops have not been measured on SCHED_FIFO (the pursuit's have)
+        P("rt_priority", "int", 0, 0, 99,
+          doc="SCHED_FIFO priority of each machine's router and services (0: the normal "
+              "scheduler; services/realtime)"),
         P("speedup", "float", 1.0, 0, 12, open_lo=True,
           doc="robots drive this many times faster, periods this many times shorter"),
         # up to the pursuer's start (no turn behind it); absent: drawn from the seed

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..common import messages as M
 from ..common.graph import Graph
+from . import realtime
 from .graph_loader import on_this_machine
 from .hooks import Hooks, Launch, alive_name
 from .sidecars import Sidecars
@@ -83,6 +84,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
     L = Launch(g, machine, run_dir, client_bus(local[:1], secure, machine), headless,
                figures=figures, only=node)
     hooks.prepare(L)
+    # before the router and the services: their threads and processes inherit it
+    realtime.enter(int(g.params["rt_priority"]))
     router = None
     if node is None or not _listening(local[0]):  # --node beside a running launch: join it
         try:
@@ -179,7 +182,8 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
                 linger_router(router, g.game, machine, 3.0 if L.stop.is_set() else 20.0)
             router.close()
         restore_signals()
-    code = hooks.report(L, result) if result is not None else EXIT_OK
+    with realtime.background():  # the report and the figures: 3-4 s of CPU, off the chain
+        code = hooks.report(L, result) if result is not None else EXIT_OK
     interrupted = L.stop.is_set() or L.estopped
     if L.estopped:
         code = EXIT_INTERRUPTED

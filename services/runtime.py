@@ -122,14 +122,16 @@ def write_stats(out: str | Path, name: str, stats: dict) -> None:
     """The node's stats file. A restarted node (incarnation > 1) adds its predecessors'
     counts (services/failsafe.accumulate): a report then counts every incarnation's messages,
     not just the last one's; a node on a router gets `router_outages` (when its link to the
-    router expired and came back, services/failsafe.RouterWatch). Safe to call repeatedly
-    (periodic writes)."""
+    router expired and came back, services/failsafe.RouterWatch); every node its scheduling
+    policy (`sched`). Safe to call repeatedly (periodic writes)."""
     from .failsafe import accumulate, incarnation, router_outages
+    from .realtime import policy
 
     if name not in _PRIOR:  # the first write of this process: the file is a predecessor's
         _PRIOR[name] = read_stats(out, name) if incarnation() > 1 else {}
     outages = router_outages()  # a client of a router: when it lost it (a frozen launcher)
-    stats = accumulate(_PRIOR[name], {**stats, "incarnation": incarnation(),
+    # sched: the writing thread's scheduling policy (services/realtime: "fifo 10" or "other")
+    stats = accumulate(_PRIOR[name], {**stats, "incarnation": incarnation(), "sched": policy(),
                                       **({} if outages is None else
                                          {"router_outages": outages})})
     p = Path(out) / f"{name}.json"

@@ -63,6 +63,11 @@ def test_game_keeps_pace_and_ends_in_capture(tmp_path):
     ahead, starts = rep["ahead"], rep["update_starts"]
     assert ahead["ms"]["n"] == starts["ahead"] > 0 and ahead["failures"] == 0, ahead
     assert 0 < starts["ahead_hits"] <= starts["reused"], starts
+    # real time (services/realtime): the launcher, its router and the services on SCHED_FIFO,
+    # the work ahead off it (root here; elsewhere every node says "other")
+    want = "fifo 10" if os.geteuid() == 0 else "other"
+    assert set(rep["sched"].values()) == {want}, rep["sched"]
+    assert ahead["sched"] == "other", ahead
     for topic in ("truth", "measurement", "u", "d", "estimate", "partition"):
         assert rep["messages"][topic]["rejected"] == 0
     assert (tmp_path / "run" / "trajectory.png").stat().st_size > 10_000

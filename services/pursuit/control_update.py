@@ -38,6 +38,7 @@ from ...common.pursuit.partition import (ABOVE, BELOW, VE_HAT_QUANTUM, Partition
 from ..bus import Bus
 from ...common.versions import pack
 from ..failsafe import incarnation
+from ..realtime import background, policy
 from ..runtime import summary, write_stats
 
 log = logging.getLogger("swerve.control_update")
@@ -107,7 +108,7 @@ def run(cfg: dict, stop: threading.Event) -> int:
     log_rows: list[list] = []
     ahead_ms: list[float] = []
     recent = collections.deque(maxlen=8)  # the last ahead updates' seconds: the next one's cost
-    ahead = {"deferred": 0, "failures": 0}
+    ahead = {"deferred": 0, "failures": 0, "sched": None}  # sched: the work's policy
 
     def work_ahead(ve: float, begin: float, due: float) -> None:
         """The updates of ahead_window(ve) not kept yet, from `begin` while the next fits
@@ -115,21 +116,23 @@ def run(cfg: dict, stop: threading.Event) -> int:
         todo = [v for v in ahead_window(ve, window, top) if not updater.kept(v)]
         if not todo or fresh.wait(max(0.0, begin - time.monotonic())):
             return
-        for v in todo:
-            if stop.is_set() or fresh.is_set():
-                return
-            if time.monotonic() + max(recent, default=0.0) + AHEAD_MARGIN_S > due:
-                ahead["deferred"] += 1
-                return
-            t = time.perf_counter()
-            try:
-                updater.update(v, ahead=True)
-            except SwerveError as exc:
-                ahead["failures"] += 1
-                log.error("update ahead for ve_hat=%.3f failed (%s)", v, exc)
-                return
-            recent.append(time.perf_counter() - t)
-            ahead_ms.append(recent[-1] * 1e3)
+        with background():  # off the tick's chain: not at its real-time priority
+            ahead["sched"] = policy()
+            for v in todo:
+                if stop.is_set() or fresh.is_set():
+                    return
+                if time.monotonic() + max(recent, default=0.0) + AHEAD_MARGIN_S > due:
+                    ahead["deferred"] += 1
+                    return
+                t = time.perf_counter()
+                try:
+                    updater.update(v, ahead=True)
+                except SwerveError as exc:
+                    ahead["failures"] += 1
+                    log.error("update ahead for ve_hat=%.3f failed (%s)", v, exc)
+                    return
+                recent.append(time.perf_counter() - t)
+                ahead_ms.append(recent[-1] * 1e3)
     try:
         # alive once it hears what it reads (the launcher then starts); inside the try: a
         # failed announce still closes the bus (its callback threads would keep the process)

@@ -1,0 +1,47 @@
+"""services/realtime: SCHED_FIFO for the game, the normal scheduler for work off its chain."""
+
+import os
+import shutil
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from swerve.services import realtime
+
+ROOT = os.geteuid() == 0
+
+
+def in_a_thread(fn):
+    """fn() on a thread of its own: its policy dies with it, not this test process's."""
+    out = []
+    t = threading.Thread(target=lambda: out.append(fn()))
+    t.start()
+    t.join(10)
+    return out[0]
+
+
+@pytest.mark.skipif(not ROOT, reason="SCHED_FIFO needs CAP_SYS_NICE (CI runs as root)")
+def test_enter_puts_the_thread_on_fifo_and_background_steps_down_for_a_block():
+    def run():
+        seen = [realtime.enter(10)]
+        with realtime.background():
+            seen.append(realtime.policy())
+        seen.append(realtime.policy())
+        return seen
+    assert in_a_thread(run) == ["fifo 10", "other", "fifo 10"]
+    assert in_a_thread(lambda: realtime.enter(0)) == "other"
+
+
+@pytest.mark.skipif(not (ROOT and shutil.which("setpriv")), reason="drops CAP_SYS_NICE")
+def test_a_refused_priority_is_one_warning_and_the_normal_scheduler():
+    code = ("import logging, resource; logging.basicConfig(); "
+            "resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0)); "
+            "from swerve.services import realtime; print(realtime.enter(10))")
+    p = subprocess.run(["setpriv", "--bounding-set=-sys_nice", sys.executable, "-c", code],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "other"
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "normal scheduler" in lines[0] and "SCHED_FIFO 10" in lines[0], lines
