@@ -175,9 +175,6 @@ PURSUIT = ScenarioSchema(
         P("time_limit", "float", 60.0, 0, 3600, open_lo=True, doc="game length bound (s)"),
         P("evader_grid", "int", 101, 5, 2001, doc="grid of the evader's V* (also case i)"),
         P("cache", "str", "~/.cache/swerve", doc="where V* is cached"),
-        P("rt_priority", "int", 10, 0, 99,
-          doc="SCHED_FIFO priority of each machine's router and services (0: the normal "
-              "scheduler; services/realtime)"),
     ),
     kinds={
         "plant": NodeKind("plant", ("u", "d", "event"), ("truth", "measurement", "event"),
@@ -207,10 +204,6 @@ LEFT_TURN = ScenarioSchema(
     "left-turn",
     params=(
         P("seed", "int", 0, 0, 2**32 - 1),
-        # 0: the robots' loops have not been measured on SCHED_FIFO (the pursuit's have)
-        P("rt_priority", "int", 0, 0, 99,
-          doc="SCHED_FIFO priority of each machine's router and services (0: the normal "
-              "scheduler; services/realtime)"),
         P("speedup", "float", 1.0, 0, 12, open_lo=True,
           doc="robots drive this many times faster, periods this many times shorter"),
         # up to the pursuer's start (no turn behind it); absent: drawn from the seed
@@ -286,6 +279,7 @@ class Machine:
     listen: tuple
     connect: tuple
     zenoh_config: str | None = None
+    rt_priority: int = 0  # MACHINE_PARAMS
 
 
 @dataclass(frozen=True)
@@ -323,7 +317,14 @@ class Graph:
 
 TOP_KEYS = ("game", "machines", "nodes")
 GAME_KEYS = ("id", "start_on", "scenario", "params")
-MACHINE_KEYS = ("listen", "connect", "zenoh_config")
+# a machine's own parameters (checked like the game's)
+MACHINE_PARAMS = (
+    P("rt_priority", "int", 0, 0, 99,
+      doc="SCHED_RR priority of the machine's router and services (0: the normal scheduler; "
+          "services/realtime)"),
+)
+MACHINE_PARAM_KEYS = tuple(p.name for p in MACHINE_PARAMS)
+MACHINE_KEYS = ("listen", "connect", "zenoh_config", *MACHINE_PARAM_KEYS)
 NODE_KEYS = ("name", "machine", "inputs", "outputs")
 
 
@@ -424,9 +425,11 @@ def validate(raw: dict, source: str, overrides: dict | None = None,
         if zc is not None and (not isinstance(zc, str) or not zc):
             raise GraphError(f"{source}: machines.{name}.zenoh_config = {zc!r} is not a file "
                              f"name (a Zenoh JSON5 file)")
+        mp = check_params(MACHINE_PARAMS, {k: m[k] for k in m if k in MACHINE_PARAM_KEYS},
+                          f"machines.{name}.", source)
         machines[name] = Machine(_strings(m.get("listen", []), f"machines.{name}.listen", source),
                                  _strings(m.get("connect", []), f"machines.{name}.connect",
-                                          source), zc)
+                                          source), zc, mp["rt_priority"])
         for key in ("listen", "connect"):
             for e in getattr(machines[name], key):
                 try:

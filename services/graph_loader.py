@@ -67,9 +67,9 @@ def on_this_machine(g: Graph, port: int, game_id: str | None = None,
                     proto: str = "tcp") -> Graph:
     """The graph as `swerve run` plays it: one machine (the start machine, listening on
     loopback:`port`, `proto` tls for a secure run) runs every node, under a fresh game id so
-    concurrent runs never meet; the machine keeps its `zenoh_config`."""
+    concurrent runs never meet; the machine keeps its `zenoh_config` and `rt_priority`."""
     here = g.start_on
     return replace(g, game=game_id or f"{g.game}{os.getpid()}",
-                   machines={here: Machine((f"{proto}/127.0.0.1:{port}",), (),
-                                           g.machines[here].zenoh_config)},
+                   machines={here: replace(g.machines[here],
+                                           listen=(f"{proto}/127.0.0.1:{port}",), connect=())},
                    nodes=tuple(replace(n, machine=here) for n in g.nodes))

@@ -85,7 +85,7 @@ def launch(g: Graph, machine: str, out: str | Path | None = None, headless: bool
                figures=figures, only=node)
     hooks.prepare(L)
     # before the router and the services: their threads and processes inherit it
-    realtime.enter(int(g.params["rt_priority"]))
+    realtime.enter(m.rt_priority)
     router = None
     if node is None or not _listening(local[0]):  # --node beside a running launch: join it
         try:

@@ -1,16 +1,19 @@
-"""Real-time scheduling of a machine's game (Linux SCHED_FIFO).
+"""Real-time scheduling of a machine's game (Linux SCHED_RR).
 
-The launcher puts its own main thread on SCHED_FIFO before it opens the router and starts the
+The launcher puts its own main thread on SCHED_RR before it opens the router and starts the
 services: the router's threads, every service process and their threads inherit the policy,
 so the tick's chain (measurement -> estimate -> partition -> u) no longer queues behind
 ordinary work on a 2-core machine. Work that is not on that chain steps down to the normal
 scheduler while it runs (`background`: the control update's work ahead, the launcher's report
-and figures): under SCHED_FIFO a thread of equal priority is not preempted, so a 5-60 ms
-update ahead would hold a core the chain needs (measured: e2e p99 18-24 ms in 2 of 5 default
-runs with everything FIFO, 5.4-7.3 ms with the work ahead stepped down).
+and figures): a real-time thread is not preempted by one of equal priority for its time slice
+(100 ms here; SCHED_FIFO: not at all), so a 5-60 ms update ahead would hold a core the chain
+needs (measured, everything on SCHED_FIFO: e2e p99 18-24 ms in 2 of 5 default runs; with the
+work ahead stepped down 5.4-7.3 ms). SCHED_RR rather than SCHED_FIFO: with FIFO, after a cut
+link (tests/test_netns.py) the pursuer sent no u for 0.3 s at the reconnection in 3 of 5 runs;
+with RR the game's threads share a core in 100 ms slices.
 
-Setting SCHED_FIFO needs CAP_SYS_NICE or an RLIMIT_RTPRIO (root has both): without them the game
-runs on the normal scheduler, says so in one warning and in every node's stats (`sched`).
+It needs CAP_SYS_NICE or an RLIMIT_RTPRIO (root has both): without them the game runs on the
+normal scheduler, says so in one warning and in every node's stats (`sched`).
 """
 
 from __future__ import annotations
@@ -24,21 +27,22 @@ log = logging.getLogger("swerve.realtime")
 
 
 def enter(priority: int) -> str:
-    """SCHED_FIFO at `priority` (1-99) for the calling thread and what it starts from now on;
+    """SCHED_RR at `priority` (1-99) for the calling thread and what it starts from now on;
     0 leaves the scheduler as it is. Returns policy()."""
     if priority:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(priority))
         except PermissionError as exc:
-            log.warning("the game runs on the normal scheduler: SCHED_FIFO %d refused (%s; "
+            log.warning("the game runs on the normal scheduler: SCHED_RR %d refused (%s; "
                         "it needs CAP_SYS_NICE or ulimit -r)", priority, exc.strerror)
     return policy()
 
 
 def policy() -> str:
-    """The calling thread's policy: "fifo <priority>" or "other"."""
-    if os.sched_getscheduler(0) == os.SCHED_FIFO:
-        return f"fifo {os.sched_getparam(0).sched_priority}"
+    """The calling thread's policy: "rr <priority>", "fifo <priority>" or "other"."""
+    pol = os.sched_getscheduler(0)
+    if pol in (os.SCHED_FIFO, os.SCHED_RR):
+        return f"{'fifo' if pol == os.SCHED_FIFO else 'rr'} {os.sched_getparam(0).sched_priority}"
     return "other"
 
 

@@ -130,7 +130,7 @@ def write_stats(out: str | Path, name: str, stats: dict) -> None:
     if name not in _PRIOR:  # the first write of this process: the file is a predecessor's
         _PRIOR[name] = read_stats(out, name) if incarnation() > 1 else {}
     outages = router_outages()  # a client of a router: when it lost it (a frozen launcher)
-    # sched: the writing thread's scheduling policy (services/realtime: "fifo 10" or "other")
+    # sched: the writing thread's scheduling policy (services/realtime: "rr 10" or "other")
     stats = accumulate(_PRIOR[name], {**stats, "incarnation": incarnation(), "sched": policy(),
                                       **({} if outages is None else
                                          {"router_outages": outages})})

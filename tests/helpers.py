@@ -75,3 +75,22 @@ def run_cli(args, cwd=None):
     finally:
         os.chdir(here)
     return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())
+
+
+def rt_allowed() -> bool:
+    """Whether this process may put a thread on SCHED_RR (root with CAP_SYS_NICE, as CI):
+    tried on a throwaway thread, whose policy dies with it."""
+    import os
+    import threading
+    ok = []
+
+    def probe():
+        try:
+            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
+            ok.append(True)
+        except PermissionError:
+            ok.append(False)
+    t = threading.Thread(target=probe)
+    t.start()
+    t.join(10)
+    return bool(ok and ok[0])

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import wait_until
+from helpers import rt_allowed, wait_until
 
 
 REQUIRED = {"captured", "capture_time_s", "update_ms", "latency_ms",
@@ -63,9 +63,9 @@ def test_game_keeps_pace_and_ends_in_capture(tmp_path):
     ahead, starts = rep["ahead"], rep["update_starts"]
     assert ahead["ms"]["n"] == starts["ahead"] > 0 and ahead["failures"] == 0, ahead
     assert 0 < starts["ahead_hits"] <= starts["reused"], starts
-    # real time (services/realtime): the launcher, its router and the services on SCHED_FIFO,
-    # the work ahead off it (root here; elsewhere every node says "other")
-    want = "fifo 10" if os.geteuid() == 0 else "other"
+    # real time (services/realtime): the launcher, its router and the services on SCHED_RR,
+    # the work ahead off it (where it may: CI runs as root; elsewhere every node says "other")
+    want = "rr 10" if rt_allowed() else "other"
     assert set(rep["sched"].values()) == {want}, rep["sched"]
     assert ahead["sched"] == "other", ahead
     for topic in ("truth", "measurement", "u", "d", "estimate", "partition"):

@@ -1,6 +1,5 @@
-"""services/realtime: SCHED_FIFO for the game, the normal scheduler for work off its chain."""
+"""services/realtime: SCHED_RR for the game, the normal scheduler for work off its chain."""
 
-import os
 import shutil
 import subprocess
 import sys
@@ -8,9 +7,10 @@ import threading
 
 import pytest
 
+from helpers import rt_allowed
 from swerve.services import realtime
 
-ROOT = os.geteuid() == 0
+RT = rt_allowed()
 
 
 def in_a_thread(fn):
@@ -22,19 +22,19 @@ def in_a_thread(fn):
     return out[0]
 
 
-@pytest.mark.skipif(not ROOT, reason="SCHED_FIFO needs CAP_SYS_NICE (CI runs as root)")
-def test_enter_puts_the_thread_on_fifo_and_background_steps_down_for_a_block():
+@pytest.mark.skipif(not RT, reason="SCHED_RR needs CAP_SYS_NICE (CI runs as root)")
+def test_enter_puts_the_thread_on_round_robin_and_background_steps_down_for_a_block():
     def run():
         seen = [realtime.enter(10)]
         with realtime.background():
             seen.append(realtime.policy())
         seen.append(realtime.policy())
         return seen
-    assert in_a_thread(run) == ["fifo 10", "other", "fifo 10"]
+    assert in_a_thread(run) == ["rr 10", "other", "rr 10"]
     assert in_a_thread(lambda: realtime.enter(0)) == "other"
 
 
-@pytest.mark.skipif(not (ROOT and shutil.which("setpriv")), reason="drops CAP_SYS_NICE")
+@pytest.mark.skipif(not (RT and shutil.which("setpriv")), reason="drops CAP_SYS_NICE")
 def test_a_refused_priority_is_one_warning_and_the_normal_scheduler():
     code = ("import logging, resource; logging.basicConfig(); "
             "resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0)); "
@@ -44,4 +44,4 @@ def test_a_refused_priority_is_one_warning_and_the_normal_scheduler():
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "other"
     lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and "normal scheduler" in lines[0] and "SCHED_FIFO 10" in lines[0], lines
+    assert len(lines) == 1 and "normal scheduler" in lines[0] and "SCHED_RR 10" in lines[0], lines

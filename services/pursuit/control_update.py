@@ -33,8 +33,8 @@ from ...common.pursuit.game import Game
 from ...common.grid import Controls, Grid
 from ...common.pursuit.fig59 import checked_update
 from ...common.pursuit.partition import (ABOVE, BELOW, VE_HAT_QUANTUM, PartitionUpdater,
-                                         ahead_window,
-                                         update_partition, ve_hat_for_update, ve_hat_top)
+                                         ahead_window, update_partition, ve_hat_for_update,
+                                         ve_hat_top)
 from ..bus import Bus
 from ...common.versions import pack
 from ..failsafe import incarnation

@@ -138,7 +138,7 @@ def build_report(run_dir: Path, rec: Recorder, params: dict, sup: Supervisor,
         "deadline_misses": plant.get("deadline_misses"),
         "stale_inputs": plant.get("stale_inputs"),
         "messages": topics,
-        # each node's scheduling policy (services/realtime): "fifo <priority>" or "other"
+        # each node's scheduling policy (services/realtime): "rr <priority>" or "other"
         "sched": {n: s.get("sched") for n, s in st.items()},
         "restarts": restarts,
         "failed": failed,
