@@ -8,9 +8,14 @@ scheduler while it runs (`background`: the control update's work ahead, the laun
 and figures): a real-time thread is not preempted by one of equal priority for its time slice
 (100 ms here; SCHED_FIFO: not at all), so a 5-60 ms update ahead would hold a core the chain
 needs (measured, everything on SCHED_FIFO: e2e p99 18-24 ms in 2 of 5 default runs; with the
-work ahead stepped down 5.4-7.3 ms). SCHED_RR rather than SCHED_FIFO: with FIFO, after a cut
-link (tests/test_netns.py) the pursuer sent no u for 0.3 s at the reconnection in 3 of 5 runs;
-with RR the game's threads share a core in 100 ms slices.
+work ahead stepped down 5.4-7.3 ms). SCHED_RR rather than SCHED_FIFO: equal priorities share a
+core in 100 ms slices, FIFO never. Neither is on in deploy/two-computer.toml: with either on
+both machines, after a cut link (tests/test_netns.py) the pursuer sent no u for 0.2-0.4 s at the
+reconnection (u stale 3-9 ticks in 4 of 7 runs, against 1), not traced further.
+
+The sidecars (recorder, live view) start after `enter` and stay at its priority: a recording
+that falls behind the game loses messages. The launcher's thread is not put back when launch()
+returns: the process ends there (no caller runs a launch in-process past its checks).
 
 It needs CAP_SYS_NICE or an RLIMIT_RTPRIO (root has both): without them the game runs on the
 normal scheduler, says so in one warning and in every node's stats (`sched`).

@@ -202,3 +202,14 @@ def test_updates_computed_ahead_answer_the_estimates_unchanged_and_counted_apart
                               update_partition(game, ve, grid51).partition.labels), ve
     assert upd.counts["reused"] == 3 and upd.counts["ahead_hits"] == 2, upd.counts
     assert upd.last_start == "warm"
+
+
+def test_the_window_ahead_stops_at_the_largest_speed_the_update_is_asked():
+    """top = 0.99 vp is 2.9699999999999998 for vp = 3 and ve_hat_for_update gives it for every
+    estimate near it: the window does not list 2.97 (297 * 0.01), which no estimate maps to."""
+    game3 = Game(3.0, 1.0, 1.0, 0.75)
+    from swerve.common.pursuit.partition import ve_hat_top
+    top = ve_hat_top(game3)
+    got = ahead_window(2.95, 0.05, top)
+    assert max(got) <= top and 2.97 not in got, got
+    assert {ve_hat_for_update(v, game3)[0] for v in got} == set(got)

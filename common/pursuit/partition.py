@@ -195,9 +195,10 @@ def ahead_window(ve_hat: float, window: float, top: float,
                  quantum: float = VE_HAT_QUANTUM) -> list[float]:
     """The speeds to compute ahead of the estimates near ve_hat (a quantum of
     ve_hat_for_update): the quanta within `window` of it in [0, top], those above it first, each
-    group ascending -- so every one warm-starts from the one just below it (PartitionUpdater:
-    the warm start is the largest kept speed below) and a rise, where the update's cost grows,
-    is covered first."""
+    group ascending -- so each but the first of the lower group warm-starts from the one just
+    below it (PartitionUpdater: the warm start is the largest kept speed below; that first one
+    from wherever the ladder has one) and a rise, where the update's cost grows, is covered
+    first."""
     if not (math.isfinite(window) and window >= 0):
         raise InvalidParameter(f"the window must be a speed >= 0, got {window!r}")
     if quantum <= 0:
@@ -205,8 +206,10 @@ def ahead_window(ve_hat: float, window: float, top: float,
     k = int(round(ve_hat / quantum))
     w = int(math.floor(window / quantum + 1e-9))
     kmax = int(math.floor(top / quantum + 1e-9))
-    # j * quantum: the float ve_hat_for_update gives for that quantum (kept speeds compare by ==)
-    return ([j * quantum for j in range(k + 1, min(k + w, kmax) + 1)]
+    # j * quantum: the float ve_hat_for_update gives for that quantum (kept speeds compare by ==);
+    # a quantum above top (top = 0.99 vp is 2.9699999999999998 for vp = 3, 297 * 0.01 is 2.97)
+    # is one it never gives
+    return ([j * quantum for j in range(k + 1, min(k + w, kmax) + 1) if j * quantum <= top]
             + [j * quantum for j in range(max(k - w, 0), k)])
 
 

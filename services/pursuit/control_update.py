@@ -14,7 +14,8 @@ speed used, ms, how it started, check ms) for the report's diagnosis.
 Between estimates the service computes ahead: the updates for the speeds within `ahead_window`
 of the last one (partition.ahead_window), each warm-started from the one below it, while the
 next estimate is not due (the estimates come once per plant period dT; with a pause, within
-the pause). An estimate that lands on one of them is answered by it (`reused`): the update's
+the pause until an estimate arrives). An estimate that lands on one of them is answered by it
+(`reused`): the update's
 cost is paid in the idle time. The default run's estimate crosses v_hat 1.26, where a warm
 update jumps from 0.5 to 4-8 ms (the HJB's band beyond the horizon, README), and it moves by
 up to 0.07 per estimate (measured): both were the default run's update p99.
@@ -52,11 +53,13 @@ UPDATE_LOG = 5000  # updates logged per run in the stats (a 60 s game at 10 Hz h
 # started at once it took one of them and the bus round trip's p99 rose from 3.9-5.0 to
 # 6.4-10.9 ms in the default runs (seeds 0-4, measured)
 AHEAD_AFTER_S = 0.015
-# and stops this long before the next estimate is due: a jitted update holds the GIL, so one
-# still running then would hold up the estimate's own
+# and stops this long before the next estimate is due: a jitted update holds the GIL (the
+# kernels are not nogil), so one still running then would hold up the estimate's own -- even
+# its arrival, the bus callback; the forecast is the largest of the last 8 (a far warm start,
+# the lower group's first, can cost more: the margin)
 AHEAD_MARGIN_S = 0.01
 # kept updates (PartitionUpdater.keep): the whole ladder of quanta where it fits this memory
-# (18 n^2 bytes each: all 199 quanta of vp = 2 at grid 51 in 9 MB; 92 at grid 201)
+# (18 n^2 bytes each: all 199 quanta of vp = 2 at grid 51 in 9 MB; 92 at grid 201), at least 32
 KEEP_BYTES = 64 * 2**20
 
 
@@ -79,7 +82,9 @@ def run(cfg: dict, stop: threading.Event) -> int:
     # and Theorem 10's check (fig59: its jitted border pass is loaded here, not on the game's
     # first update)
     checked_update(updater, 0.5)
+    t = time.perf_counter()
     checked_update(updater, 0.6)
+    warm_s = time.perf_counter() - t
     latest: dict = {"est": None}
     fresh = threading.Event()
     bus = Bus("control-update", cfg["game"], cfg["bus"], announce=False)
@@ -107,7 +112,8 @@ def run(cfg: dict, stop: threading.Event) -> int:
     clamped = {"above": 0, "below": 0, "rejected": 0, "max_estimate": None}
     log_rows: list[list] = []
     ahead_ms: list[float] = []
-    recent = collections.deque(maxlen=8)  # the last ahead updates' seconds: the next one's cost
+    # the last ahead updates' seconds, the next one's forecast: at first the warm-up's step
+    recent = collections.deque([warm_s], maxlen=8)
     ahead = {"deferred": 0, "failures": 0, "sched": None}  # sched: the work's policy
 
     def work_ahead(ve: float, begin: float, due: float) -> None:
