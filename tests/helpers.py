@@ -77,20 +77,24 @@ def run_cli(args, cwd=None):
     return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())
 
 
-def rt_allowed() -> bool:
-    """Whether this process may put a thread on SCHED_RR (root with CAP_SYS_NICE, as CI):
-    tried on a throwaway thread, whose policy dies with it."""
-    import os
+def in_a_thread(fn):
+    """fn() on a thread of its own (its scheduling policy dies with it, not the caller's)."""
     import threading
-    ok = []
+    out = []
+    t = threading.Thread(target=lambda: out.append(fn()))
+    t.start()
+    t.join(10)
+    return out[0]
+
+
+def rt_allowed() -> bool:
+    """Whether this process may put a thread on SCHED_RR (root with CAP_SYS_NICE, as CI)."""
+    import os
 
     def probe():
         try:
             os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
-            ok.append(True)
+            return True
         except PermissionError:
-            ok.append(False)
-    t = threading.Thread(target=probe)
-    t.start()
-    t.join(10)
-    return bool(ok and ok[0])
+            return False
+    return in_a_thread(probe)

@@ -43,6 +43,12 @@ def graph_with(tmp_path, old, new, base=TWO):
     ("update_pause = 0.0", "update_pause = 0.0\nve_hat_max = 2.0",
      r"nodes\.control-update\.ve_hat_max = 2 must be below vp = 2"),
     ("update_pause = 0.0", "update_pause = 0.0\nve_hat_max = 0.0", r"ve_hat_max = 0\.0 is out of range"),
+    ("ahead_window = 0.1", "ahead_window = -0.1",
+     r"nodes\.control-update\.ahead_window = -0\.1 is out of range"),
+    ("[machines.sim-host]\nlisten", "[machines.sim-host]\nrt_priority = 200\nlisten",
+     r"machines\.sim-host\.rt_priority = 200 is out of range \[0, 99\]"),
+    ("[machines.sim-host]\nlisten", '[machines.sim-host]\nrt_priority = "high"\nlisten',
+     r"machines\.sim-host\.rt_priority = 'high' is not an integer"),
     # topics: an undeclared one, a missing one, an input nobody produces
     ('outputs = ["estimate", "u"]', 'outputs = ["estimate", "u", "partition"]',
      r"nodes\.pursuer\.outputs has undeclared topic 'partition'"),

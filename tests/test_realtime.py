@@ -3,23 +3,13 @@
 import shutil
 import subprocess
 import sys
-import threading
 
 import pytest
 
-from helpers import rt_allowed
+from helpers import in_a_thread, rt_allowed
 from swerve.services import realtime
 
 RT = rt_allowed()
-
-
-def in_a_thread(fn):
-    """fn() on a thread of its own: its policy dies with it, not this test process's."""
-    out = []
-    t = threading.Thread(target=lambda: out.append(fn()))
-    t.start()
-    t.join(10)
-    return out[0]
 
 
 @pytest.mark.skipif(not RT, reason="SCHED_RR needs CAP_SYS_NICE (CI runs as root)")

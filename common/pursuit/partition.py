@@ -205,11 +205,10 @@ def ahead_window(ve_hat: float, window: float, top: float,
         raise InvalidParameter(f"the window needs a quantum > 0, got {quantum!r}")
     k = int(round(ve_hat / quantum))
     w = int(math.floor(window / quantum + 1e-9))
-    kmax = int(math.floor(top / quantum + 1e-9))
     # j * quantum: the float ve_hat_for_update gives for that quantum (kept speeds compare by ==);
     # a quantum above top (top = 0.99 vp is 2.9699999999999998 for vp = 3, 297 * 0.01 is 2.97)
     # is one it never gives
-    return ([j * quantum for j in range(k + 1, min(k + w, kmax) + 1) if j * quantum <= top]
+    return ([j * quantum for j in range(k + 1, k + w + 1) if j * quantum <= top]
             + [j * quantum for j in range(max(k - w, 0), k)])
 
 

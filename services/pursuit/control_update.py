@@ -15,10 +15,10 @@ Between estimates the service computes ahead: the updates for the speeds within 
 of the last one (partition.ahead_window), each warm-started from the one below it, while the
 next estimate is not due (the estimates come once per plant period dT; with a pause, within
 the pause until an estimate arrives). An estimate that lands on one of them is answered by it
-(`reused`): the update's
-cost is paid in the idle time. The default run's estimate crosses v_hat 1.26, where a warm
-update jumps from 0.5 to 4-8 ms (the HJB's band beyond the horizon, README), and it moves by
-up to 0.07 per estimate (measured): both were the default run's update p99.
+(`reused`): the update's cost is paid in the idle time. The default run's estimate crosses
+v_hat 1.26, where a warm update jumps from 0.5 to 4-8 ms (the HJB's band beyond the horizon,
+README), and it moves by up to 0.07 per estimate (measured): both were the default run's
+update p99.
 """
 
 from __future__ import annotations
