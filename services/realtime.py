@@ -9,9 +9,10 @@ and figures): a real-time thread is not preempted by one of equal priority for i
 (100 ms here; SCHED_FIFO: not at all), so a 5-60 ms update ahead would hold a core the chain
 needs (measured, everything on SCHED_FIFO: e2e p99 18-24 ms in 2 of 5 default runs; with the
 work ahead stepped down 5.4-7.3 ms). SCHED_RR rather than SCHED_FIFO: equal priorities share a
-core in 100 ms slices, FIFO never. Neither is on in deploy/two-computer.toml: with either on
-both machines, after a cut link (tests/test_netns.py) the pursuer sent no u for 0.2-0.4 s at the
-reconnection (u stale 3-9 ticks in 4 of 7 runs, against 1), not traced further.
+core in 100 ms slices, FIFO never. Neither is on in deploy/two-computer.toml: after a cut link
+(tests/test_netns.py) the pursuer sent no u for 0.3 s at a time at the reconnection -- u stale
+3-9 ticks in 5 of 5 runs with FIFO on both machines, 1-4 in 4 runs with RR, 1 in 5 runs on the
+normal scheduler; not traced further.
 
 The sidecars (recorder, live view) start after `enter` and stay at its priority: a recording
 that falls behind the game loses messages. The launcher's thread is not put back when launch()
